@@ -1,0 +1,3 @@
+"""ablate: ablation studies of interpretable driving networks."""
+
+__version__ = "0.1.0"

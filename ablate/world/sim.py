@@ -1,0 +1,486 @@
+"""Deterministic simulation of a spec: IDM drivers with stop targets, walking pedestrians, the expert.
+
+Every vehicle runs the same driver model (the Intelligent Driver Model of Treiber et al. 2000,
+with one IDM term per obstacle and the minimum taken). The ego's expert adds lateral control
+(route following, nudges around parked cars, recovery from a perturbed pose), yielding at
+unprotected turns, and records which term bound its plan at every step: the causes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ablate.world.config import ExpertConfig, WorldConfig
+from ablate.world.geometry import Path, box_corners
+from ablate.world.map import LIGHT_STATES, RoadMap, StopLine
+from ablate.world.spec import EGO_ID, AgentSpec, ScenarioSpec
+
+MATERIAL_MPS2 = 0.3  # a constraint is a cause when it lowers the free-road acceleration by this much
+
+
+@dataclass
+class SimResult:
+    times: np.ndarray  # (T,) seconds, 0 at the current frame
+    now: int  # index of t = 0
+    ids: np.ndarray  # (N,) agent ids, the ego (0) first
+    types: list[str]
+    dims: np.ndarray  # (N, 2) length, width
+    tracks: np.ndarray  # (N, T, 4) x, y, yaw, speed
+    light_ids: list[int]
+    light_states: np.ndarray  # (L, T) index into LIGHT_STATES
+    binding: list[list[tuple[str, int]]]  # per step: what bound the expert's decision
+    route: Path
+    ego_s: np.ndarray  # (T,) arc length of the ego on its route
+
+
+def _idm(cfg: ExpertConfig, v: float, v0: float, gap: float, v_lead: float, s0: float) -> float:
+    s_star = s0 + max(0.0, v * cfg.headway_s + v * (v - v_lead) / (2 * math.sqrt(cfg.accel_max_mps2 * cfg.decel_comfort_mps2)))
+    return cfg.accel_max_mps2 * (1 - (v / v0) ** 4 - (s_star / max(gap, 0.05)) ** 2)
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * x * (10 - 15 * x + 6 * x * x)
+
+
+class Vehicle:
+    """Runtime of one lane-following vehicle."""
+
+    def __init__(self, spec: AgentSpec, m: RoadMap, cfg: ExpertConfig) -> None:
+        self.spec, self.cfg = spec, cfg
+        self.path = m.route_path(spec.route)
+        self.L, self.W = spec.length_m, spec.width_m
+        lengths = [m.lanes[i].path.length for i in spec.route]
+        starts = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
+        self.lane_of = lambda s: spec.route[int(np.searchsorted(starts, s, side="right") - 1)]
+        self.lane_start = {lid: float(st) for lid, st in zip(spec.route, starts)}
+        self.static: dict[int, tuple[float, float, float, float]] = {}  # parked: s and d extent on the path
+        self.lane_ids = set(spec.route)
+        # desired-speed envelope: lane limit x factor, curve speed, reachable with comfortable braking
+        lane_idx = np.clip(np.searchsorted(starts, self.path.s, side="right") - 1, 0, len(lengths) - 1)
+        limit = np.array([m.lanes[spec.route[k]].speed_limit_mps for k in lane_idx]) * spec.speed_factor
+        kappa = np.convolve(np.abs(self.path.curvature), np.ones(7) / 7, mode="same")
+        v_lim = np.minimum(limit, np.sqrt(cfg.lateral_accel_max_mps2 / np.maximum(kappa, 1e-6)))
+        v_lim[-1] = 0.0  # the road ends: stop there
+        b = cfg.decel_comfort_mps2
+        q = np.minimum.accumulate((v_lim**2 + 2 * b * self.path.s)[::-1])[::-1] - 2 * b * self.path.s
+        self.v_env = np.sqrt(np.maximum(q, 0.0))
+        self.stops: list[tuple[float, StopLine]] = []
+        for line in m.stop_lines:
+            if line.lane_id in self.lane_ids:
+                k = spec.route.index(line.lane_id)
+                self.stops.append((float(starts[k] + line.s_m), line))
+        self.crosswalks: list[tuple[float, float, int]] = []
+        for cw in m.crosswalks:
+            if self.lane_ids & set(cw.lane_ids):
+                s_c, d_c = self.path.project(cw.polygon)
+                if np.abs(d_c).min() < 15.0:
+                    self.crosswalks.append((float(s_c.min()), float(s_c.max()), cw.id))
+        self.s, self.v, self.a = spec.s0_m, spec.v0_mps, 0.0
+        self.d = 0.0
+        self.stop_wait: dict[int, float] = {}
+        self.done_signs: set[int] = set()
+        self.go_on_yellow: set[int] = set()
+        self.candidates: list[int] = []  # indices into the agent list that may block this vehicle
+
+    @property
+    def front(self) -> float:
+        return self.s + self.L / 2
+
+    def desired_speed(self) -> float:
+        return max(float(np.interp(self.s, self.path.s, self.v_env)), 0.1)
+
+    def lateral_ref(self, s: np.ndarray | float) -> np.ndarray | float:
+        return self.d + 0.0 * np.asarray(s)
+
+    def stop_line_terms(self, t: float, lights, v0: float) -> list[tuple[float, str, int]]:
+        cfg, out = self.cfg, []
+        for s_line, line in self.stops:
+            g = s_line - self.front
+            if g < -0.5 or g > 90.0:
+                continue
+            if line.light_id is not None:
+                state = lights[line.light_id].state(t)
+                if state == "green" or line.id in self.go_on_yellow:
+                    continue
+                if state == "yellow" and self.v**2 / (2 * max(g, 0.1)) > cfg.decel_comfort_mps2:
+                    self.go_on_yellow.add(line.id)  # cannot stop comfortably: clear the junction
+                    continue
+                if g < -0.05:
+                    continue
+                out.append((_idm(cfg, self.v, v0, g, 0.0, cfg.stop_line_gap_m), "traffic_light", line.light_id))
+            elif line.stop_sign and line.id not in self.done_signs:
+                if self.v < 0.1 and g < 4.0:
+                    self.stop_wait[line.id] = self.stop_wait.get(line.id, 0.0) + 1.0
+                out.append((_idm(cfg, self.v, v0, g, 0.0, cfg.stop_line_gap_m), "stop_sign", line.id))
+        return out
+
+    def crosswalk_state(self, s_in: float, s_out: float) -> str:
+        """'passed', 'committed' (on it, or cannot stop comfortably before it) or 'free'."""
+        if self.s - self.L / 2 > s_out:
+            return "passed"
+        g = s_in - self.front
+        if g < 0.5 or self.v**2 / (2 * self.cfg.decel_comfort_mps2) > g - 1.0:
+            return "committed"
+        return "free"
+
+
+def _time_to_cover(dist: float, v: float, a: float, v_cap: float) -> float:
+    if dist <= 0:
+        return 0.0
+    v_cap = max(v_cap, 0.5)
+    v = min(v, v_cap)
+    t_acc = (v_cap - v) / a
+    d_acc = (v + v_cap) / 2 * t_acc
+    if d_acc >= dist:
+        return (-v + math.sqrt(v * v + 2 * a * dist)) / a
+    return t_acc + (dist - d_acc) / v_cap
+
+
+class Sim:
+    def __init__(self, spec: ScenarioSpec, cfg: WorldConfig, t_end: float) -> None:
+        self.spec, self.cfg, self.ecfg = spec, cfg, cfg.expert
+        self.m = spec.map
+        self.dt = cfg.dt_s
+        t0 = -(cfg.warmup_s + (cfg.past_frames - 1) * cfg.dt_s)
+        n = int(round((t_end - t0) / self.dt)) + 1
+        self.times = t0 + self.dt * np.arange(n)
+        self.now = int(round(-t0 / self.dt))
+        self.agents: list[AgentSpec] = [spec.ego] + list(spec.agents)
+        self.vehicles: dict[int, Vehicle] = {}
+        for k, a in enumerate(self.agents):
+            if a.type == "vehicle":
+                self.vehicles[k] = Vehicle(a, self.m, self.ecfg)
+        self.ego = self.vehicles[0]
+        self._conflict_cache: dict[tuple[int, int], bool] = {}
+        self.ped_s = {k: 0.0 for k, a in enumerate(self.agents) if a.type == "pedestrian"}
+        self.ped_crossing: dict[int, str] = {
+            k: "wait" for k, a in enumerate(self.agents) if a.type == "pedestrian" and a.crosswalk is not None
+        }
+        self._find_candidates()
+        self._plan_nudges()
+        self._find_yield_conflicts()
+        self.psi = 0.0  # ego heading error w.r.t. its route, radians
+        self.kappa_cmd = 0.0
+
+    # ---- set-up ------------------------------------------------------------------------
+    def _lane_conflict(self, a: int, b: int) -> bool:
+        """Whether two lanes come close enough for their vehicles to meet (crossing or sharing an end)."""
+        key, cache = (min(a, b), max(a, b)), self._conflict_cache
+        if key not in cache:
+            la, lb = self.m.lanes[a], self.m.lanes[b]
+            pa, pb = la.path.xy[::4], lb.path.xy[::4]
+            if (np.maximum(pa.min(0), pb.min(0)) > np.minimum(pa.max(0), pb.max(0)) + 3.0).any():
+                cache[key] = False
+            else:
+                d2 = ((pa[:, None, :] - pb[None, :, :]) ** 2).sum(-1).min()
+                cache[key] = bool(d2 < (0.25 * (la.width_m + lb.width_m) + 0.5) ** 2)
+        return cache[key]
+
+    def _find_candidates(self) -> None:
+        for i, vi in self.vehicles.items():
+            for j, aj in enumerate(self.agents):
+                if j == i:
+                    continue
+                if aj.type == "vehicle":
+                    rj = set(aj.route)
+                    if vi.lane_ids & rj or any(self._lane_conflict(x, y) for x in vi.lane_ids for y in rj):
+                        vi.candidates.append(j)
+                elif aj.type == "parked":
+                    s_c, d_c = vi.path.project(box_corners(*aj.pose, aj.length_m, aj.width_m))
+                    if np.abs(d_c).min() < vi.W / 2 + 2.0 and 0.0 < s_c.min() < vi.path.length - 1.0:
+                        vi.candidates.append(j)
+                        vi.static[j] = (float(s_c.min()), float(s_c.max()), float(d_c.min()), float(d_c.max()))
+                elif aj.crosswalk is not None and any(c == aj.crosswalk for _, _, c in vi.crosswalks):
+                    vi.candidates.append(j)
+
+    def _plan_nudges(self) -> None:
+        """Lateral offset profile d_ref(s) of the ego around parked cars it has room to pass."""
+        ego, e = self.ego, self.ecfg
+        lane_w = self.m.lanes[ego.spec.route[0]].width_m
+        allowed = lane_w / 2 + max(0.0, lane_w / 2 - 1.05 - 0.3) - ego.W / 2  # keeps clear of oncoming cars
+        self.bumps: list[tuple[float, float, float, float, int, float]] = []  # ramp start, plateau, ramp end, id, offset
+        for j in ego.candidates:
+            a = self.agents[j]
+            if a.type != "parked":
+                continue
+            c = box_corners(*a.pose, a.length_m, a.width_m)
+            s_c, d_c = ego.path.project(c)
+            if d_c.max() < -(ego.W / 2 + e.nudge_clearance_m) or d_c.min() > 0:
+                continue
+            need = d_c.max() + e.nudge_clearance_m + ego.W / 2
+            if need > allowed:
+                continue  # no room: it stays an obstacle and the expert stops behind it
+            ramp = max(12.0, 1.5 * ego.spec.v0_mps)
+            lo, hi = s_c.min() - ego.L / 2 - 1.0, s_c.max() + ego.L / 2 + 1.0
+            self.bumps.append((lo - ramp, lo, hi, hi + ramp, a.id, need))
+        self.nudged = {b[4] for b in self.bumps}
+
+    def d_ref(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Reference lateral offset and its first two derivatives w.r.t. arc length."""
+        s = np.asarray(s, dtype=np.float64)
+        out = np.zeros((3,) + s.shape)
+        for r0, lo, hi, r1, _, need in self.bumps:
+            up, down = (s - r0) / (lo - r0), (r1 - s) / (r1 - hi)
+            prof = np.minimum(_smoothstep(up), _smoothstep(down)) * need
+            h = 1e-2
+            p1 = np.minimum(_smoothstep(up + h / (lo - r0)), _smoothstep(down - h / (r1 - hi))) * need
+            p_1 = np.minimum(_smoothstep(up - h / (lo - r0)), _smoothstep(down + h / (r1 - hi))) * need
+            take = prof > out[0]
+            out[0] = np.where(take, prof, out[0])
+            out[1] = np.where(take, (p1 - p_1) / (2 * h), out[1])
+            out[2] = np.where(take, (p1 - 2 * prof + p_1) / h**2, out[2])
+        return out[0], out[1], out[2]
+
+    def _find_yield_conflicts(self) -> None:
+        """Where the ego's turning path crosses other vehicles' paths: intervals on both paths."""
+        ego = self.ego
+        self.conflicts: list[tuple[int, float, float, float, float]] = []
+        turns = [lid for lid in ego.spec.route if self.m.lanes[lid].in_junction and
+                 abs(self.m.lanes[lid].path.heading[-1] - self.m.lanes[lid].path.heading[0]) > 0.5]
+        if not turns:
+            return
+        on_turn = np.zeros(len(ego.path.s), dtype=bool)
+        for lid in turns:
+            s0 = ego.lane_start[lid]
+            on_turn |= (ego.path.s >= s0) & (ego.path.s <= s0 + self.m.lanes[lid].path.length)
+        idx = np.nonzero(on_turn)[0][::2]
+        for j in ego.candidates:
+            if j not in self.vehicles:
+                continue
+            vj = self.vehicles[j]
+            if vj.lane_ids & ego.lane_ids:
+                continue
+            pe, pj = ego.path.xy[idx], vj.path.xy[::2]
+            near = ((pe[:, None, :] - pj[None, :, :]) ** 2).sum(-1) < ((ego.W + vj.W) / 2 + 0.5) ** 2
+            if not near.any():
+                continue
+            ie, ij = np.nonzero(near)
+            self.conflicts.append((j, float(ego.path.s[idx[ie.min()]]), float(ego.path.s[idx[ie.max()]]),
+                                   float(vj.path.s[2 * ij.min()]), float(vj.path.s[2 * ij.max()])))
+
+    # ---- one step ----------------------------------------------------------------------
+    def _poses(self, t: float) -> np.ndarray:
+        """Current (x, y, yaw, v) of every agent."""
+        out = np.zeros((len(self.agents), 4))
+        for k, a in enumerate(self.agents):
+            if k in self.vehicles:
+                v = self.vehicles[k]
+                d = self.ego_d if k == 0 else v.d
+                x, y, h = v.path.pose(v.s, d)
+                out[k] = (x, y, h + (self.psi if k == 0 else 0.0), v.v)
+            elif a.type == "parked":
+                out[k] = (*a.pose, 0.0)
+            else:
+                s = self.ped_s[k]
+                x, y, h = a.path.pose(s)
+                moving = a.v0_mps if (a.crosswalk is None or self.ped_crossing.get(k) == "cross") else 0.0
+                out[k] = (x, y, h, moving if s < a.path.length else 0.0)
+        return out
+
+    def _leader_terms(self, i: int, poses: np.ndarray) -> list[tuple[float, str, int]]:
+        """One IDM term per object in this vehicle's corridor ahead (the ego's corridor follows d_ref)."""
+        vi = self.vehicles[i]
+        here = poses[i, :2]
+        found: list[tuple[int, float]] = []  # (agent index, gap to its nearest point in the corridor)
+        project: list[int] = []
+        half = vi.W / 2 + 0.3
+        for j in vi.candidates:
+            if abs(poses[j, 0] - here[0]) + abs(poses[j, 1] - here[1]) > 90.0:
+                continue
+            vj = self.vehicles.get(j)
+            if vj is not None and vj.lane_of(vj.s) in vi.lane_start:
+                lane = vj.lane_of(vj.s)  # on a lane of this vehicle's route: arc lengths line up
+                s_on = vi.lane_start[lane] + vj.s - vj.lane_start[lane]
+                d_own = float(self.d_ref(s_on)[0]) if i == 0 else vi.d
+                if s_on > vi.s and abs(vj.d - d_own) < half + vj.W / 2:
+                    found.append((j, s_on - vj.L / 2 - vi.front))
+            elif j in vi.static:
+                s_lo, s_hi, d_lo, d_hi = vi.static[j]
+                d_own = self.d_ref(np.array([s_lo, s_hi]))[0] if i == 0 else np.array([vi.d, vi.d])
+                if s_hi > vi.front - 0.5 and (d_lo < d_own + half).all() and (d_hi > d_own - half).all():
+                    found.append((j, s_lo - vi.front))
+            else:
+                project.append(j)
+        if project:
+            found += self._project_candidates(i, project, poses)
+        out = []
+        v0 = vi.desired_speed()
+        heading = float(np.interp(vi.s, vi.path.s, vi.path.heading))
+        for j, gap in found:
+            v_lead = max(0.0, poses[j, 3] * math.cos(poses[j, 2] - heading))
+            a = _idm(self.ecfg, vi.v, v0, gap, v_lead, self.ecfg.min_gap_m)
+            kind = {"vehicle": "vehicle", "parked": "parked_car", "pedestrian": "pedestrian"}[self.agents[j].type]
+            out.append((a, kind, self.agents[j].id))
+        return out
+
+    def _project_candidates(self, i: int, js: list[int], poses: np.ndarray) -> list[tuple[int, float]]:
+        """Objects off this vehicle's lanes (crossing traffic, pedestrians): project their box corners."""
+        vi = self.vehicles[i]
+        lo = int(np.searchsorted(vi.path.s, vi.s - 5.0))
+        hi = int(np.searchsorted(vi.path.s, vi.s + 70.0)) + 1
+        window = Path.__new__(Path)  # a view of the path ahead at 1 m spacing, for projection only
+        window.xy, window.s = vi.path.xy[lo:hi:2], vi.path.s[lo:hi:2]
+        if len(window.s) < 2:
+            return []
+        corners = box_corners(poses[js, 0], poses[js, 1], poses[js, 2],
+                              [self.agents[j].length_m for j in js], [self.agents[j].width_m for j in js])
+        s_p, d_p = window.project(corners.reshape(-1, 2))
+        s_p, d_p = s_p.reshape(len(js), 4), d_p.reshape(len(js), 4)
+        d_own = self.d_ref(s_p)[0] if i == 0 else vi.d
+        inside = (np.abs(d_p - d_own) < vi.W / 2 + 0.3) & (s_p > vi.front - 0.5)
+        return [(j, float(s_p[k][inside[k]].min()) - vi.front) for k, j in enumerate(js) if inside[k].any()]
+
+    def _crosswalk_terms(self, i: int, t: float, v0: float) -> list[tuple[float, str, int]]:
+        vi, out = self.vehicles[i], []
+        for s_in, s_out, cw in vi.crosswalks:
+            if vi.crosswalk_state(s_in, s_out) != "free":
+                continue
+            for k, st in self.ped_crossing.items():
+                a = self.agents[k]
+                if a.crosswalk != cw:
+                    continue
+                entering = st == "wait" and a.want_cross_at_s is not None and t >= a.want_cross_at_s
+                if st == "cross" or entering:
+                    acc = _idm(self.ecfg, vi.v, v0, s_in - vi.front, 0.0, self.ecfg.stop_line_gap_m)
+                    out.append((acc, "pedestrian", a.id))
+        return out
+
+    def _yield_terms(self, poses: np.ndarray, v0: float) -> list[tuple[float, str, int]]:
+        ego, out = self.ego, []
+        for j, e_in, e_out, o_in, o_out in self.conflicts:
+            if ego.front > e_in - 0.5:
+                return []  # committed
+            vj = self.vehicles[j]
+            if vj.s - vj.L / 2 > o_out:
+                continue
+            t_arr = max(0.0, o_in - vj.front) / max(vj.v, vj.desired_speed(), 0.5)
+            v_cap = float(np.interp(e_in, ego.path.s, ego.v_env))
+            t_clear = _time_to_cover(e_out - (ego.s - ego.L / 2), ego.v, 1.0, v_cap)
+            if t_arr < t_clear + self.ecfg.yield_margin_s:
+                a = _idm(self.ecfg, ego.v, v0, e_in - ego.front, 0.0, self.ecfg.stop_line_gap_m)
+                out.append((a, "oncoming_vehicle", self.agents[j].id))
+        return out
+
+    def _decide(self, i: int, t: float, poses: np.ndarray) -> tuple[float, list[tuple[str, int]]]:
+        vi, e = self.vehicles[i], self.ecfg
+        v0 = vi.desired_speed()
+        a_free = e.accel_max_mps2 * (1 - (vi.v / v0) ** 4)
+        terms = self._leader_terms(i, poses) + vi.stop_line_terms(t, self.m.lights, v0)
+        terms += self._crosswalk_terms(i, t, v0)
+        if i == 0:
+            terms += self._yield_terms(poses, v0)
+        for line_id, waited in list(vi.stop_wait.items()):
+            if waited * self.dt >= e.stop_sign_wait_s:
+                vi.done_signs.add(line_id)
+        a = min([a_free] + [x[0] for x in terms])
+        if vi.spec.brake_at_s is not None and t >= vi.spec.brake_at_s:
+            a = min(a, -vi.spec.brake_decel_mps2)
+        a_cmd = float(np.clip(a, vi.a - e.jerk_max_mps3 * self.dt, vi.a + e.jerk_max_mps3 * self.dt))
+        if a < vi.a - e.jerk_max_mps3 * self.dt and a < -e.decel_comfort_mps2:
+            a_cmd = a  # emergencies are not jerk-limited
+        a_cmd = float(np.clip(a_cmd, -e.decel_max_mps2, e.accel_max_mps2))
+        bound = [(k, oid) for acc, k, oid in terms if acc < a_free - MATERIAL_MPS2 and acc <= a + MATERIAL_MPS2]
+        return a_cmd, bound
+
+    def _advance(self, vi: Vehicle, a: float) -> float:
+        v_new = vi.v + a * self.dt
+        if v_new < 0:
+            dist = vi.v**2 / (2 * max(-a, 1e-6))
+            v_new = 0.0
+        else:
+            dist = (vi.v + v_new) / 2 * self.dt
+        vi.a = (v_new - vi.v) / self.dt
+        vi.v = v_new
+        return dist
+
+    def _steer(self, dist: float) -> None:
+        """Ego lateral control in Frenet coordinates: feed-forward of the route and d_ref, plus PD."""
+        ego, e = self.ego, self.ecfg
+        kp = float(ego.path.kappa(ego.s))
+        d_r, d_r1, d_r2 = (float(x) for x in self.d_ref(ego.s))
+        k1, k2 = 0.04, 0.32  # natural frequency 0.2 / m, damping 0.8
+        cmd = kp + d_r2 + k1 * (d_r - self.ego_d) + k2 * (math.atan(d_r1) - self.psi)
+        cmd = float(np.clip(cmd, -e.curvature_max_1pm, e.curvature_max_1pm))
+        rate = e.curvature_rate_max_1pms * self.dt
+        self.kappa_cmd = float(np.clip(cmd, self.kappa_cmd - rate, self.kappa_cmd + rate))
+        denom = max(1 - kp * self.ego_d, 0.2)
+        ego.s += dist * math.cos(self.psi) / denom
+        self.ego_d += dist * math.sin(self.psi)
+        self.psi += dist * (self.kappa_cmd - kp * math.cos(self.psi) / denom)
+
+    def run(self) -> SimResult:
+        T, n = len(self.times), len(self.agents)
+        tracks = np.zeros((n, T, 4))
+        self.ego_d = float(self.d_ref(self.ego.s)[0])
+        lights = list(self.m.lights.values())
+        light_states = np.zeros((len(lights), T), dtype=np.int8)
+        binding: list[list[tuple[str, int]]] = []
+        ego_s = np.zeros(T)
+        for step, t in enumerate(self.times):
+            if step == self.now and self.spec.perturb != (0.0, 0.0):
+                self.ego_d += self.spec.perturb[0]
+                self.psi += self.spec.perturb[1]
+            poses = self._poses(t)
+            tracks[:, step] = poses
+            ego_s[step] = self.ego.s
+            for k, light in enumerate(lights):
+                light_states[k, step] = LIGHT_STATES.index(light.state(t))
+            self._update_pedestrians(t)
+            decisions = {i: self._decide(i, t, poses) for i in self.vehicles}
+            bound = list(decisions[0][1])
+            lo, hi = self.ego.s - 1.0, self.ego.s + self.ego.v * self.dt + 1.0
+            bound += [("parked_car", b[4]) for b in self.bumps if b[0] < hi and b[3] > lo]
+            binding.append(bound)
+            for i, (a, _) in decisions.items():
+                dist = self._advance(self.vehicles[i], a)
+                if i == 0:
+                    self._steer(dist)
+                else:
+                    self.vehicles[i].s += dist
+        ids = np.array([a.id for a in self.agents])
+        dims = np.array([[a.length_m, a.width_m] for a in self.agents])
+        res = SimResult(self.times, self.now, ids, [a.type for a in self.agents], dims, tracks,
+                        [l.id for l in lights], light_states, binding, self.ego.path, ego_s)
+        if self.spec.perturb != (0.0, 0.0):
+            _smooth_past(res, self.spec.perturb, self.cfg.past_frames)
+        return res
+
+    def _update_pedestrians(self, t: float) -> None:
+        for k in self.ped_s:
+            a = self.agents[k]
+            if a.crosswalk is None:
+                self.ped_s[k] = min(self.ped_s[k] + a.v0_mps * self.dt, a.path.length)
+                continue
+            st = self.ped_crossing[k]
+            if st == "wait" and a.want_cross_at_s is not None and t >= a.want_cross_at_s:
+                blocked = False
+                for vi in self.vehicles.values():
+                    for s_in, s_out, cw in vi.crosswalks:
+                        if cw == a.crosswalk and vi.crosswalk_state(s_in, s_out) == "committed":
+                            blocked = True
+                if not blocked:
+                    self.ped_crossing[k] = st = "cross"
+            if st == "cross":
+                self.ped_s[k] = min(self.ped_s[k] + a.v0_mps * self.dt, a.path.length)
+                if self.ped_s[k] >= a.path.length:
+                    self.ped_crossing[k] = "done"
+
+
+def _smooth_past(res: SimResult, perturb: tuple[float, float], past: int) -> None:
+    """Blend the perturbation into the past poses so the history leads smoothly to the perturbed pose."""
+    dd, dpsi = perturb
+    for k in range(1, past):
+        step = res.now - k
+        w = ((past - k) / past) ** 2
+        x, y, yaw, v = res.tracks[0, step]
+        h = yaw
+        res.tracks[0, step] = (x - math.sin(h) * dd * w, y + math.cos(h) * dd * w, yaw + dpsi * w, v)
+
+
+def simulate(spec: ScenarioSpec, cfg: WorldConfig, duration_s: float = 0.0) -> SimResult:
+    """Simulate from the warm-up to `duration_s` past t = 0 plus the horizon."""
+    return Sim(spec, cfg, duration_s + cfg.horizon_s).run()

@@ -1,0 +1,60 @@
+"""Checks of the expert's behaviour over a whole simulated scene (shared by tests and debugging)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ablate.world import Scene
+from ablate.world.geometry import box_corners, convex_overlap, points_in_polygon
+
+
+def violations(scene: Scene) -> list[str]:
+    sim, cfg, m = scene.sim, scene.cfg, scene.map
+    e = cfg.expert
+    ego = sim.tracks[0]
+    L, W = sim.dims[0]
+    s = sim.ego_s
+    front = s + L / 2
+    out: list[str] = []
+    route = scene.spec.ego.route
+    starts = np.concatenate([[0.0], np.cumsum([m.lanes[i].path.length for i in route])[:-1]])
+    for line in m.stop_lines:
+        if line.lane_id not in route:
+            continue
+        s_line = starts[route.index(line.lane_id)] + line.s_m
+        crossed = np.nonzero((front[:-1] <= s_line) & (front[1:] > s_line))[0]
+        for k in crossed:
+            if line.light_id is not None and scene.light_state(line.light_id, k + 1) == 2:
+                out.append(f"ran the red light {line.light_id} at t={sim.times[k + 1]:.1f}")
+            if line.stop_sign:
+                before = (front[: k + 1] > s_line - 4.0) & (ego[: k + 1, 3] < 0.1)
+                if not before.any() and front[0] < s_line - 4.0:
+                    out.append(f"no full stop at stop sign {line.id} (crossed at t={sim.times[k + 1]:.1f})")
+    ego_boxes = box_corners(ego[:, 0], ego[:, 1], ego[:, 2], L, W)  # (T, 4, 2)
+    for k in range(1, len(sim.ids)):
+        tr = sim.tracks[k]
+        boxes = box_corners(tr[:, 0], tr[:, 1], tr[:, 2], *sim.dims[k])
+        hit = convex_overlap(ego_boxes, boxes)
+        if hit.any():
+            out.append(f"overlaps {sim.types[k]} {sim.ids[k]} at t={sim.times[hit.argmax()]:.1f}")
+        if sim.types[k] == "vehicle":
+            s_j, d_j = sim.route.project(tr[:, :2])
+            gap = s_j - s - (L + sim.dims[k][0]) / 2
+            ahead = (np.abs(d_j) < 1.0) & (s_j > s) & (np.cos(tr[:, 2] - ego[:, 2]) > 0.9)
+            if (ahead & (gap < e.min_gap_m / 2)).any():
+                out.append(f"gap to vehicle {sim.ids[k]} fell to {gap[ahead].min():.2f} m")
+    polys = m.drivable_polygons()
+    corners = ego_boxes.reshape(-1, 2)
+    inside = np.zeros(len(corners), dtype=bool)
+    for p in polys:
+        inside |= points_in_polygon(corners, p)
+    if not inside.all():
+        t_bad = sim.times[np.nonzero(~inside)[0][0] // 4]
+        out.append(f"left the drivable area at t={t_bad:.1f}")
+    limit = max(l.speed_limit_mps for l in m.lanes.values())
+    if ego[:, 3].max() > limit + 0.5:
+        out.append(f"speed {ego[:, 3].max():.2f} above the limit {limit:.2f}")
+    acc = np.diff(ego[:, 3]) / cfg.dt_s
+    if acc.max() > e.accel_max_mps2 + 1e-6 or acc.min() < -e.decel_max_mps2 - 1e-6:
+        out.append(f"acceleration {acc.min():.2f}..{acc.max():.2f} out of bounds")
+    return out
