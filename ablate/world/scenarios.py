@@ -58,10 +58,10 @@ class Builder:
         self.ego_lane = n_lanes - 1
         self.route = self.road.chain(1, self.ego_lane)
 
-    def junction(self, four_way: bool) -> None:
+    def junction(self, four_way: bool, n_main: int | None = None, n_cross: int = 1) -> None:
         """Main road west -> east through a junction at the origin; a crossing road (or a side road north)."""
-        n_main = 1 if not four_way else int(self.rng.choice([1, 2], p=[0.7, 0.3]))
-        n_cross = 1
+        if n_main is None:
+            n_main = 1 if not four_way else int(self.rng.choice([1, 2], p=[0.7, 0.3]))
         wm, wc = n_main * self.width, n_cross * self.width
         main_ref = Path(np.array([[-ROAD_HALF_M, 0.0], [ROAD_HALF_M, 0.0]]))
         self.road = add_road(self.m, main_ref, n_main, self.width, self.speed,
