@@ -1,0 +1,109 @@
+"""The typed configuration: Hydra composes conf/, the dataclass schemas check it before any work."""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from hydra.core.config_store import ConfigStore
+from hydra.errors import HydraException
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
+
+from ablate.data.cache import DataConfig
+from ablate.raster import RasterConfig
+from ablate.world import WorldConfig
+
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+
+
+@dataclass
+class AppConfig:
+    world: WorldConfig = field(default_factory=WorldConfig)
+    raster: RasterConfig = field(default_factory=RasterConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+
+    def __post_init__(self) -> None:
+        self.raster.check_horizon(self.world.speed_limit_mps[1], self.world.horizon_s)
+
+
+ConfigStore.instance().store(name="ablate_schema", node=AppConfig)
+
+
+class ConfigError(ValueError):
+    """A configuration problem, phrased in one line."""
+
+
+def _keys_at(path: str) -> list[str]:
+    """Field names of the schema node at a dotted path ('' = the root)."""
+    node: type = AppConfig
+    for part in filter(None, path.split(".")):
+        hints = {f.name: f for f in dataclasses.fields(node)} if dataclasses.is_dataclass(node) else {}
+        if part not in hints:
+            return []
+        default = hints[part].default_factory() if hints[part].default_factory is not dataclasses.MISSING else None
+        node = type(default)
+    return [f.name for f in dataclasses.fields(node)] if dataclasses.is_dataclass(node) else []
+
+
+def one_line(err: BaseException) -> str:
+    """Hydra and OmegaConf errors span several lines; keep what names the key and the valid choices."""
+    cause = err.__cause__ or err
+    lines = [l.strip() for l in str(cause).splitlines() if l.strip()]
+    if not lines:
+        return cause.__class__.__name__
+    if any(l.startswith("Available options") for l in lines):
+        k = next(i for i, l in enumerate(lines) if l.startswith("Available options"))
+        opts = [l for l in lines[k + 1 :] if not l.startswith(("Config search path", "provider="))]
+        return f"{lines[0]}; available options: {', '.join(opts)}"
+    key = next((l.split(":", 1)[1].strip() for l in lines if l.startswith("full_key:")), None)
+    msg = f"{key}: {lines[0]}" if key else lines[0]
+    if isinstance(cause, (ConfigKeyError, ConfigAttributeError)) and key:
+        parent, _, leaf = key.rpartition(".")
+        valid = _keys_at(parent)
+        close = difflib.get_close_matches(leaf, valid, n=1)
+        hint = f"did you mean '{close[0]}'? " if close else ""
+        msg += f"; {hint}valid keys: {', '.join(valid)}" if valid else ""
+    return msg
+
+
+def _extra_keys(node: DictConfig, path: str = "") -> list[str]:
+    """Keys added with '+' to a schema node: OmegaConf would drop them silently when building the object."""
+    out = []
+    kind = OmegaConf.get_type(node)
+    fields = {f.name for f in dataclasses.fields(kind)} if dataclasses.is_dataclass(kind) else None
+    for k in node.keys():
+        full = f"{path}.{k}" if path else str(k)
+        if fields is not None and k not in fields:
+            out.append(full)
+        elif isinstance(node._get_node(k), DictConfig):
+            out += _extra_keys(node[k], full)
+    return out
+
+
+def to_object(cfg: DictConfig) -> AppConfig:
+    """Validate a composed config completely (types, keys, value ranges, combinations)."""
+    extra = _extra_keys(cfg)
+    if extra:
+        parent = extra[0].rpartition(".")[0]
+        raise ConfigError(f"{extra[0]}: no such key; valid keys: {', '.join(_keys_at(parent))}")
+    try:
+        merged = OmegaConf.merge(OmegaConf.structured(AppConfig), cfg)
+        return OmegaConf.to_object(merged)  # runs every __post_init__
+    except (OmegaConfBaseException, HydraException) as err:
+        raise ConfigError(one_line(err)) from None
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+
+
+def load(overrides: list[str] | tuple[str, ...] = ()) -> AppConfig:
+    """Compose conf/config.yaml with Hydra-style overrides (`raster=paper world.dt_s=0.1`) and validate."""
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            cfg = compose(config_name="config", overrides=list(overrides))
+    except (OmegaConfBaseException, HydraException) as err:
+        raise ConfigError(one_line(err)) from None
+    return to_object(cfg)

@@ -1,0 +1,264 @@
+"""On-disk dataset caches: uint8 memory-mapped arrays plus a manifest with checksums.
+
+A cache is keyed by a hash of the world and raster configs, the split's seed range and
+DATA_VERSION. It is built in a temporary folder beside its final place and renamed into place
+only when complete, so an interrupted build leaves no half cache. A cache whose files no
+longer match their manifest is reported in one line and rebuilt.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import multiprocessing as mp
+import os
+import shutil
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from ablate.raster import RasterConfig, Renderer, channel_names, target_names
+from ablate.raster.render import to_ego_frame
+from ablate.world import CAUSE_KINDS, KINDS, WorldConfig, generate
+
+DATA_VERSION = 1  # bump when what a seed renders to changes
+MAX_OBJECTS = 32  # objects_future keeps the nearest this many agents
+SPLITS = ("train", "val", "test")
+log = logging.getLogger("ablate.data")
+
+
+@dataclass
+class SplitConfig:
+    seed_start: int = 0
+    n: int = 256
+
+    @property
+    def seeds(self) -> range:
+        return range(self.seed_start, self.seed_start + self.n)
+
+
+@dataclass
+class DataConfig:
+    root: str = "runs/cache"
+    workers: int = 0  # 0: every core
+    past_dropout: float = 0.0  # ChauffeurNet drops the past-poses channel of a training sample with this probability
+    train: SplitConfig = field(default_factory=lambda: SplitConfig(0, 256))
+    val: SplitConfig = field(default_factory=lambda: SplitConfig(1_000_000, 64))
+    test: SplitConfig = field(default_factory=lambda: SplitConfig(2_000_000, 64))
+
+    def __post_init__(self) -> None:
+        for name in SPLITS:
+            sp = getattr(self, name)
+            if isinstance(sp, dict):
+                setattr(self, name, sp := SplitConfig(**sp))
+            if sp.n < 1:
+                raise ValueError(f"data.{name}.n must be at least 1, got {sp.n}")
+            if sp.seed_start < 0:
+                raise ValueError(f"data.{name}.seed_start must be >= 0, got {sp.seed_start}")
+        for a, b in ((0, 1), (0, 2), (1, 2)):
+            ra, rb = getattr(self, SPLITS[a]).seeds, getattr(self, SPLITS[b]).seeds
+            if ra.start < rb.stop and rb.start < ra.stop:
+                raise ValueError(f"data.{SPLITS[a]} seeds {ra.start}..{ra.stop - 1} overlap data.{SPLITS[b]} seeds "
+                                 f"{rb.start}..{rb.stop - 1}; give the splits disjoint seed_start ranges")
+        if not 0.0 <= self.past_dropout <= 1.0:
+            raise ValueError(f"data.past_dropout must lie in [0, 1], got {self.past_dropout}")
+        if self.workers < 0:
+            raise ValueError(f"data.workers must be >= 0 (0 = every core), got {self.workers}")
+
+
+def array_specs(world: WorldConfig, raster: RasterConfig) -> dict[str, tuple[tuple[int, ...], str]]:
+    """Per-sample shape and dtype of every array in a cache."""
+    n, P, K = raster.size_px, world.past_frames, world.future_steps
+    return {
+        "inputs": ((len(channel_names(P)), n, n), "u1"),
+        "targets": ((len(target_names(K)), n, n), "u1"),
+        "ego_past": ((P, 4), "f4"),
+        "ego_future": ((K, 4), "f4"),
+        "objects_future": ((MAX_OBJECTS, K, 5), "f4"),
+        "objects_valid": ((MAX_OBJECTS,), "u1"),
+        "kind": ((), "i1"),
+        "cause_kinds": ((len(CAUSE_KINDS),), "u1"),
+        "seed": ((), "i8"),
+    }
+
+
+def cache_key(world: WorldConfig, raster: RasterConfig, split: SplitConfig) -> str:
+    blob = json.dumps({"world": dataclasses.asdict(world), "raster": dataclasses.asdict(raster),
+                       "seeds": [split.seed_start, split.n], "version": DATA_VERSION}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def sample_record(seed: int, world: WorldConfig, raster: RasterConfig) -> tuple[dict[str, np.ndarray], dict]:
+    """Everything a cache stores about one seed: arrays and a JSON-able description."""
+    scene = generate(seed, world)
+    r = Renderer(scene, raster).render()
+    pose = scene.ego_pose
+    obj = r.objects_future
+    order = np.argsort(np.linalg.norm(obj[:, 0, :2], axis=1))[:MAX_OBJECTS]
+    objects = np.zeros((MAX_OBJECTS,) + obj.shape[1:], np.float32)
+    objects[: len(order)] = obj[order]
+    valid = np.zeros(MAX_OBJECTS, np.uint8)
+    valid[: len(order)] = 1
+    causes = scene.causes
+    kinds = np.zeros(len(CAUSE_KINDS), np.uint8)
+    for c in causes:
+        kinds[CAUSE_KINDS.index(c.kind)] = 1
+    arrays = {"inputs": r.inputs, "targets": r.targets, "ego_past": r.ego_past, "ego_future": r.ego_future,
+              "objects_future": objects, "objects_valid": valid, "kind": KINDS.index(scene.kind),
+              "cause_kinds": kinds, "seed": seed}
+    meta = {"seed": seed, "kind": scene.kind, "mode": scene.mode,
+            "causes": [{"kind": c.kind, "object_id": c.object_id,
+                        "polygons_ego_m": [np.round(to_ego_frame(pose, np.c_[p, np.zeros(len(p))])[:, :2], 3).tolist()
+                                           for p in c.polygons]} for c in causes]}
+    return arrays, meta
+
+
+def _build_chunk(args: tuple) -> list[dict]:
+    folder, world, raster, seeds, offset = args
+    import cv2
+
+    cv2.setNumThreads(1)  # one process per core
+    maps = {name: np.load(Path(folder) / f"{name}.npy", mmap_mode="r+") for name in array_specs(world, raster)}
+    metas = []
+    for k, seed in enumerate(seeds):
+        arrays, meta = sample_record(seed, world, raster)
+        for name, value in arrays.items():
+            maps[name][offset + k] = value
+        metas.append(meta)
+    for m in maps.values():
+        m.flush()
+    return metas
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while chunk := f.read(1 << 22):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _stat(path: Path) -> list[int]:
+    st = path.stat()
+    return [st.st_size, st.st_mtime_ns]
+
+
+def check(folder: Path, key: str, full: bool = False) -> str | None:
+    """None if the cache at `folder` is complete and intact, else why not.
+
+    Sizes and modification times are compared first and a file whose stat changed is checksummed;
+    `full=True` checksums every file."""
+    try:
+        manifest = json.loads((folder / "manifest.json").read_text())
+    except FileNotFoundError:
+        return "no manifest"
+    except (OSError, ValueError) as err:
+        return f"unreadable manifest ({err.__class__.__name__})"
+    if manifest.get("version") != DATA_VERSION or manifest.get("key") != key:
+        return f"made by data version {manifest.get('version')} with key {manifest.get('key')}"
+    for name, rec in manifest.get("files", {}).items():
+        path = folder / name
+        if not path.is_file():
+            return f"{name} is missing"
+        if _stat(path) == rec["stat"] and not full:
+            continue
+        if path.stat().st_size != rec["stat"][0]:
+            return f"{name} has {path.stat().st_size} bytes, the manifest says {rec['stat'][0]}"
+        if _sha256(path) != rec["sha256"]:
+            return f"{name} does not match its checksum"
+    return None if manifest.get("files") else "empty manifest"
+
+
+def _clean_stale(root: Path, prefix: str) -> None:
+    for tmp in root.glob(f".{prefix}.tmp-*"):
+        try:
+            pid = int(tmp.name.rsplit("-", 2)[-2])
+            os.kill(pid, 0)  # still building
+        except (ValueError, ProcessLookupError):
+            shutil.rmtree(tmp, ignore_errors=True)
+        except PermissionError:
+            pass
+
+
+def build(world: WorldConfig, raster: RasterConfig, split: SplitConfig, root: Path | str, name: str = "train",
+          workers: int = 0, progress: bool = True) -> Path:
+    """The cache folder of `split`, built (in parallel over `workers` processes, 0 = every core) if needed."""
+    raster.check_horizon(world.speed_limit_mps[1], world.horizon_s)
+    root = Path(root).absolute()
+    key = cache_key(world, raster, split)
+    final = root / f"{name}-{key}"
+    why = check(final, key) if final.exists() else "missing"
+    if why is None:
+        return final
+    if final.exists():
+        log.warning("dataset cache %s is damaged (%s); rebuilding it", final, why)
+        shutil.rmtree(final)
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        probe = root / f".write-test-{os.getpid()}"
+        probe.touch()
+        probe.unlink()
+    except OSError as err:
+        raise OSError(f"cannot write the dataset cache under {root} ({err.strerror}); set data.root to a writable folder") from None
+    _clean_stale(root, f"{name}-{key}")
+    tmp = root / f".{name}-{key}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    t0 = time.perf_counter()
+    try:
+        _write(tmp, world, raster, split, workers, progress, name)
+        _finish(tmp, key, split, world, raster, time.perf_counter() - t0)
+        try:
+            os.rename(tmp, final)
+        except OSError:  # another process finished the same cache first
+            if check(final, key) is not None:
+                raise
+            shutil.rmtree(tmp, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return final
+
+
+def _write(tmp: Path, world: WorldConfig, raster: RasterConfig, split: SplitConfig, workers: int,
+           progress: bool, name: str) -> None:
+    tmp.mkdir(parents=True)
+    n = split.n
+    for arr, (shape, dtype) in array_specs(world, raster).items():
+        np.lib.format.open_memmap(tmp / f"{arr}.npy", mode="w+", dtype=dtype, shape=(n,) + shape).flush()
+    workers = workers or os.cpu_count() or 1
+    seeds = list(split.seeds)
+    size = max(1, min(64, n // (workers * 4) or 1))
+    chunks = [(str(tmp), world, raster, seeds[i : i + size], i) for i in range(0, n, size)]
+    metas: list[dict] = []
+    bar = tqdm(total=n, desc=f"building {name} ({n} samples, {workers} proc)", unit="sample", disable=not progress,
+               leave=False)
+    if workers == 1:
+        for c in chunks:
+            metas += _build_chunk(c)
+            bar.update(len(c[3]))
+    else:
+        with mp.get_context("spawn").Pool(workers) as pool:
+            for out in pool.imap(_build_chunk, chunks):
+                metas += out
+                bar.update(len(out))
+    bar.close()
+    with open(tmp / "meta.jsonl", "w") as f:
+        for m in metas:
+            f.write(json.dumps(m) + "\n")
+
+
+def _finish(tmp: Path, key: str, split: SplitConfig, world: WorldConfig, raster: RasterConfig, seconds: float) -> None:
+    files = {p.name: {"sha256": _sha256(p), "stat": _stat(p)} for p in sorted(tmp.iterdir())}
+    manifest = {"version": DATA_VERSION, "key": key, "n": split.n, "seed_start": split.seed_start,
+                "build_seconds": round(seconds, 2), "world": dataclasses.asdict(world),
+                "raster": dataclasses.asdict(raster), "files": files}
+    (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1))
+
+
+def build_all(world: WorldConfig, raster: RasterConfig, data: DataConfig, splits=SPLITS, progress: bool = True) -> dict[str, Path]:
+    return {s: build(world, raster, getattr(data, s), Path(data.root) / "data", s, data.workers, progress) for s in splits}
