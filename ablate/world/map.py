@@ -69,6 +69,7 @@ class RoadMap:
     lights: dict[int, TrafficLight] = field(default_factory=dict)
     junctions: list[np.ndarray] = field(default_factory=list)  # drivable polygons not covered by lanes
     _next_id: int = 1000
+    _paths: dict[tuple[int, ...], Path] = field(default_factory=dict)
 
     def new_id(self) -> int:
         self._next_id += 1
@@ -83,10 +84,14 @@ class RoadMap:
         a.successors.append(b.id)
 
     def route_path(self, lane_ids: list[int]) -> Path:
-        for a, b in zip(lane_ids, lane_ids[1:]):
-            if b not in self.lanes[a].successors:
-                raise ValueError(f"lane {b} does not follow lane {a}")
-        return Path(np.concatenate([self.lanes[i].path.xy for i in lane_ids]))
+        """The centreline of consecutive lanes as one path (cached: many agents share a chain)."""
+        key = tuple(lane_ids)
+        if key not in self._paths:
+            for a, b in zip(lane_ids, lane_ids[1:]):
+                if b not in self.lanes[a].successors:
+                    raise ValueError(f"lane {b} does not follow lane {a}")
+            self._paths[key] = Path(np.concatenate([self.lanes[i].path.xy for i in lane_ids]))
+        return self._paths[key]
 
     def drivable_polygons(self) -> list[np.ndarray]:
         return [lane.polygon() for lane in self.lanes.values()] + list(self.junctions)

@@ -223,6 +223,8 @@ class Sim:
         """Reference lateral offset and its first two derivatives w.r.t. arc length."""
         s = np.asarray(s, dtype=np.float64)
         out = np.zeros((3,) + s.shape)
+        if not self.bumps:
+            return out[0], out[1], out[2]
         for r0, lo, hi, r1, _, need in self.bumps:
             up, down = (s - r0) / (lo - r0), (r1 - s) / (r1 - hi)
             prof = np.minimum(_smoothstep(up), _smoothstep(down)) * need
@@ -288,9 +290,12 @@ class Sim:
         found: list[tuple[int, float]] = []  # (agent index, gap to its nearest point in the corridor)
         project: list[int] = []
         half = vi.W / 2 + 0.3
+        c, sn = math.cos(poses[i, 2]), math.sin(poses[i, 2])
         for j in vi.candidates:
-            if abs(poses[j, 0] - here[0]) + abs(poses[j, 1] - here[1]) > 90.0:
-                continue
+            dx, dy = poses[j, 0] - here[0], poses[j, 1] - here[1]
+            ahead = dx * c + dy * sn
+            if ahead < -8.0 or ahead > 75.0 or abs(dy * c - dx * sn) > 40.0:
+                continue  # behind, beyond the 70 m window, or far to the side
             vj = self.vehicles.get(j)
             if vj is not None and vj.lane_of(vj.s) in vi.lane_start:
                 lane = vj.lane_of(vj.s)  # on a lane of this vehicle's route: arc lengths line up
@@ -379,10 +384,11 @@ class Sim:
         a = min([a_free] + [x[0] for x in terms])
         if vi.spec.brake_at_s is not None and t >= vi.spec.brake_at_s:
             a = min(a, -vi.spec.brake_decel_mps2)
-        a_cmd = float(np.clip(a, vi.a - e.jerk_max_mps3 * self.dt, vi.a + e.jerk_max_mps3 * self.dt))
-        if a < vi.a - e.jerk_max_mps3 * self.dt and a < -e.decel_comfort_mps2:
+        step = e.jerk_max_mps3 * self.dt
+        a_cmd = min(max(a, vi.a - step), vi.a + step)
+        if a < vi.a - step and a < -e.decel_comfort_mps2:
             a_cmd = a  # emergencies are not jerk-limited
-        a_cmd = float(np.clip(a_cmd, -e.decel_max_mps2, e.accel_max_mps2))
+        a_cmd = min(max(a_cmd, -e.decel_max_mps2), e.accel_max_mps2)
         bound = [(k, oid) for acc, k, oid in terms if acc < a_free - MATERIAL_MPS2 and acc <= a + MATERIAL_MPS2]
         return a_cmd, bound
 

@@ -1,0 +1,105 @@
+"""Channels, geometry (a box lands where it should, heading up), fast path vs the naive baseline."""
+
+import cv2
+import numpy as np
+import pytest
+
+from ablate.raster import CHANNELS, TARGETS, RasterConfig, Renderer, channel_indices, ego_matrix, render
+from ablate.world import generate, episode
+
+
+def test_channel_names_and_groups():
+    assert len(CHANNELS) == 17
+    assert CHANNELS[:7] == ("roadmap_lanes", "roadmap_stops", "roadmap_crosswalks", "speed_limit", "route", "ego_past", "ego_box")
+    assert CHANNELS[7:12] == tuple(f"lights_t{k}" for k in (-4, -3, -2, -1)) + ("lights_t0",)
+    assert CHANNELS[12:] == tuple(f"objects_t{k}" for k in (-4, -3, -2, -1)) + ("objects_t0",)
+    assert len(TARGETS) == 22 and TARGETS[:2] == ("drivable", "cause")
+    r = RasterConfig()
+    assert r.indices("dense") == list(range(7))
+    assert r.indices("objects") == list(range(12, 17))
+    assert channel_indices(["lights_t0", "route"]) == [4, 11]
+    with pytest.raises(ValueError, match="unknown channel 'lidar'; valid: families"):
+        channel_indices(["lidar"])
+    with pytest.raises(ValueError, match="raster.groups.dense: unknown channel"):
+        RasterConfig(groups={"dense": ["roadmap", "radar"]})
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.7, -2.2, np.pi])
+def test_world_points_land_on_the_right_pixels_heading_up(yaw):
+    cfg = RasterConfig(size_px=100, m_per_px=0.5, ego_ahead_frac=0.8)
+    pose = np.array([12.0, -7.0, yaw])
+    m = ego_matrix(pose, cfg)
+    fwd, left = np.array([np.cos(yaw), np.sin(yaw)]), np.array([-np.sin(yaw), np.cos(yaw)])
+
+    def px(p):
+        return m[:2, :2] @ p + m[:2, 2]
+
+    cx, cy = 50 - 0.5, 80 - 0.5  # pixel-centre coordinates of the ego
+    assert np.allclose(px(pose[:2]), [cx, cy])
+    assert np.allclose(px(pose[:2] + 10 * fwd), [cx, cy - 20])  # ahead is up
+    assert np.allclose(px(pose[:2] + 5 * left), [cx - 10, cy])  # left is left
+
+
+def test_a_box_in_the_scene_is_drawn_at_its_world_position(world, raster):
+    sc = generate(2, world, "parked_cars")
+    out = render(sc, raster)
+    m = ego_matrix(sc.ego_pose, raster)
+    k = next(i for i, t in enumerate(sc.agent_types) if t == "parked")
+    x, y, yaw, _ = sc.sim.tracks[k + 1, sc.index]
+    want = m[:2, :2] @ [x, y] + m[:2, 2]
+    lab = cv2.connectedComponentsWithStats((out.inputs[CHANNELS.index("objects_t0")] > 127).astype(np.uint8))
+    centroids = lab[3][1:]
+    assert np.min(np.linalg.norm(centroids - want, axis=1)) < 0.5
+    ego = np.argwhere(out.inputs[CHANNELS.index("ego_box")] > 127).mean(0)
+    assert np.allclose(ego, [raster.size_px * raster.ego_ahead_frac - 0.5, raster.size_px / 2 - 0.5], atol=0.5)
+    rows, cols = np.nonzero(out.inputs[CHANNELS.index("ego_box")] > 127)
+    assert np.ptp(rows) > np.ptp(cols)  # the ego's long side points up
+
+
+def test_outputs_are_uint8_with_the_configured_size(world):
+    cfg = RasterConfig(size_px=400, m_per_px=0.2)
+    out = render(generate(1, world), cfg)
+    assert out.inputs.dtype == np.uint8 and out.inputs.shape == (17, 400, 400)
+    assert out.targets.dtype == np.uint8 and out.targets.shape == (22, 400, 400)
+    assert out.ego_future.shape == (10, 4) and out.ego_past.shape == (5, 4)
+    assert np.allclose(out.ego_past[-1], [0.0, 0.0, 0.0, out.ego_past[-1, 3]])
+
+
+def test_cause_mask_covers_the_cause(world, raster):
+    sc = next(s for s in (generate(i, world, "lead_vehicle") for i in range(50)) if s.causes[0].kind == "vehicle")
+    out = render(sc, raster)
+    cause = out.targets[TARGETS.index("cause")] > 127
+    objects = out.inputs[CHANNELS.index("objects_t0")] > 127
+    assert cause.any() and (cause & objects).sum() >= 0.8 * cause.sum()
+
+
+def _blur(img):
+    return cv2.blur(img.astype(np.float32), (3, 3))
+
+
+def test_fast_path_matches_the_naive_baseline(world, raster):
+    for seed in range(12):
+        sc = generate(seed, world)
+        fast, naive = render(sc, raster), Renderer(sc, raster, naive=True).render()
+        for a, b in ((fast.inputs, naive.inputs), (fast.targets, naive.targets)):
+            for c in range(len(a)):
+                diff = np.abs(_blur(a[c]) - _blur(b[c]))
+                assert diff.mean() < 2.0 and diff.max() < 110, (seed, c, diff.mean(), diff.max())
+        assert np.array_equal(fast.ego_future, naive.ego_future)
+
+
+def test_episode_canvas_gives_the_same_frames_as_single_renders(world, raster):
+    ep = episode(6, world, 4.0, "curve")
+    r = Renderer(ep, raster, frames=ep.frames)
+    for f in list(ep.frames)[::5]:
+        a = r.render(f).inputs
+        b = render(ep.at(f), raster).inputs
+        assert np.abs(a.astype(int) - b.astype(int)).mean() < 1.0
+
+
+def test_the_view_must_hold_the_horizon():
+    with pytest.raises(ValueError, match="cannot hold the 2.0 s horizon"):
+        RasterConfig(size_px=32, m_per_px=0.5).check_horizon(15.0, 2.0)
+    for bad in ({"size_px": 0}, {"size_px": -3}, {"m_per_px": 0.0}, {"ego_ahead_frac": 1.2}):
+        with pytest.raises(ValueError, match="raster."):
+            RasterConfig(**bad)
