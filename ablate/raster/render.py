@@ -96,8 +96,17 @@ class StaticGeometry:
 
 
 def _fill(img: np.ndarray, polys: list[np.ndarray] | np.ndarray, value: int) -> None:
-    """Fill fixed-point polygons one call each: cv2 fills a list of overlapping polygons even-odd,
-    which would cut holes where two lanes or two boxes overlap."""
+    """Fill the union of fixed-point polygons. cv2 fills a list of polygons even-odd, which cuts holes
+    where two overlap, so one call serves only polygons whose bounding boxes are disjoint."""
+    if len(polys) > 1:
+        lo = np.array([p.min(0) for p in polys]) if isinstance(polys, list) else polys.min(1)
+        hi = np.array([p.max(0) for p in polys]) if isinstance(polys, list) else polys.max(1)
+        apart = (lo[:, None] > hi[None]) | (hi[:, None] < lo[None])  # (N, N, 2)
+        touching = ~apart.any(-1)
+        np.fill_diagonal(touching, False)
+        if not touching.any():
+            cv2.fillPoly(img, list(polys), value, cv2.LINE_AA, SHIFT)
+            return
     for p in polys:
         cv2.fillPoly(img, [p], value, cv2.LINE_AA, SHIFT)
 
@@ -179,12 +188,15 @@ class Renderer:
         tr = sim.tracks[1:, f - P + 1 : f - P + 1 + span]  # (N, span, 4): other agents, past frames then future
         dims = sim.dims[1:]
         boxes = _fixed(m, box_corners(tr[..., 0], tr[..., 1], tr[..., 2], dims[:, None, 0], dims[:, None, 1]))
-        # a box wholly outside the view costs a cv2 call for nothing
-        seen = ((boxes.max(-2) >= 0) & (boxes.min(-2) < n * SCALE)).all(-1)  # (N, span)
-        ego = _fixed(m, box_corners(np.r_[pose[0], fut[:, 0]], np.r_[pose[1], fut[:, 1]], np.r_[pose[2], fut[:, 2]], L, W))
+        # culling and overlap tests on centres: a box wholly outside the view costs a cv2 call for nothing
+        centres = tr[..., :2] @ m[:2, :2].T + m[:2, 2]  # (N, span, 2) pixels
+        radius = np.hypot(dims[:, 0], dims[:, 1]) / (2 * self.cfg.m_per_px) + 1.0  # (N,) pixels
+        seen = ((centres > -radius[:, None, None]) & (centres < n + radius[:, None, None])).all(-1)  # (N, span)
+        ego_track = sim.tracks[0, f : f + K + 1]  # now, then the expert's future
+        ego = _fixed(m, box_corners(ego_track[:, 0], ego_track[:, 1], ego_track[:, 2], L, W))
         draw = self._draw_each if self.naive else _fill
         # inputs: the route near the ego, ego past poses as dots, the current ego box
-        s_ego, reach = float(sim.ego_s[f]), 1.5 * self.cfg.fov_m
+        s_ego, reach = float(sim.ego_s[f]), self.cfg.fov_m  # the view's far corner is 0.94 fov away
         draw(inputs[4], [_fixed(m, self.geo.route_polygon(s_ego - reach, s_ego + reach))], 255)
         r = max(1, int(round(0.5 / self.cfg.m_per_px))) * SCALE
         for p in _fixed(m, past[:, :2]):
@@ -194,9 +206,11 @@ class Renderer:
         lights = [_fixed(m, poly) for poly in self.geo.lights]
         states = sim.light_states[self.geo.light_rows, f - P + 1 : f + 1]  # (lines, P)
         for k in range(P):
-            for poly, state in zip(lights, states[:, k]):
-                draw(inputs[7 + k], [poly], LIGHT_VALUES[state])
-            draw(inputs[7 + P + k], boxes[seen[:, k], k], 255)
+            for state, value in enumerate(LIGHT_VALUES):
+                polys = [poly for poly, st in zip(lights, states[:, k]) if st == state]
+                if polys:
+                    draw(inputs[7 + k], polys, value)
+            self._objects(inputs[7 + P + k], boxes, centres, radius, seen, k)
         future = to_ego_frame(pose, fut)
         if tgt is None:
             return Raster(inputs, np.zeros((0, n, n), np.uint8), to_ego_frame(pose, past), future, np.zeros((0, K, 5), np.float32))
@@ -206,10 +220,26 @@ class Renderer:
             draw(targets[1], [_fixed(m, p) for p in cause.polygons], 255)
         for k in range(K):
             draw(targets[2 + k], ego[1 + k : 2 + k], 255)
-            draw(targets[2 + K + k], boxes[seen[:, P + k], P + k], 255)
+            self._objects(targets[2 + K + k], boxes, centres, radius, seen, P + k)
         obj = to_ego_frame(pose, tr[:, P:, :3])
         objects_future = np.concatenate([obj, np.broadcast_to(dims[:, None, :], obj.shape[:2] + (2,))], -1)
         return Raster(inputs, targets, to_ego_frame(pose, past), future, objects_future.astype(np.float32))
+
+    def _objects(self, img: np.ndarray, boxes: np.ndarray, centres: np.ndarray, radius: np.ndarray,
+                 seen: np.ndarray, k: int) -> None:
+        """All boxes of frame k in one cv2 call when no two can touch (else one call each: a union, not even-odd)."""
+        idx = np.nonzero(seen[:, k])[0]
+        if self.naive or len(idx) < 2:
+            (self._draw_each if self.naive else _fill)(img, boxes[idx, k], 255)
+            return
+        c, r = centres[idx, k], radius[idx]
+        d2 = ((c[:, None] - c[None]) ** 2).sum(-1)
+        near = d2 < (r[:, None] + r[None]) ** 2
+        if near.sum() > len(idx):  # more than the diagonal
+            for p in boxes[idx, k]:
+                cv2.fillPoly(img, [p], 255, cv2.LINE_AA, SHIFT)
+        else:
+            cv2.fillPoly(img, list(boxes[idx, k]), 255, cv2.LINE_AA, SHIFT)
 
     @staticmethod
     def _draw_each(img: np.ndarray, polys, value: int) -> None:

@@ -108,16 +108,17 @@ def bezier_points(p0: np.ndarray, h0: float, p1: np.ndarray, h1: float, n: int =
     return (1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * c0 + 3 * (1 - t) * t**2 * c1 + t**3 * p1
 
 
+_UNIT_BOX = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])  # front-left, counter-clockwise
+
+
 def box_corners(x, y, yaw, length, width) -> np.ndarray:
-    """Corners (..., 4, 2) of oriented boxes, counter-clockwise from front-left."""
-    x, y, yaw, length, width = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (x, y, yaw, length, width)))
+    """Corners (..., 4, 2) of oriented boxes, counter-clockwise from front-left (inputs broadcast)."""
+    yaw = np.asarray(yaw, dtype=np.float64)[..., None]
     c, s = np.cos(yaw), np.sin(yaw)
-    lo = np.stack([0.5, -0.5, -0.5, 0.5])  # along heading, in units of length
-    la = np.stack([0.5, 0.5, -0.5, -0.5])  # across, in units of width
-    dx = lo[..., :] * length[..., None]
-    dy = la[..., :] * width[..., None]
-    cx = x[..., None] + c[..., None] * dx - s[..., None] * dy
-    cy = y[..., None] + s[..., None] * dx + c[..., None] * dy
+    lx = _UNIT_BOX[:, 0] * (np.asarray(length, dtype=np.float64)[..., None] / 2)  # along the heading
+    ly = _UNIT_BOX[:, 1] * (np.asarray(width, dtype=np.float64)[..., None] / 2)  # to the left
+    cx = np.asarray(x, dtype=np.float64)[..., None] + c * lx - s * ly
+    cy = np.asarray(y, dtype=np.float64)[..., None] + s * lx + c * ly
     return np.stack([cx, cy], -1)
 
 

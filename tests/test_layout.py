@@ -1,0 +1,35 @@
+"""The dependency direction: world, raster and the metrics leaves import neither hydra nor mlflow."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PKG = Path(__file__).resolve().parents[1] / "ablate"
+LEAVES = ["world", "raster"]
+
+
+def imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            out.add(node.module.split(".")[0] if node.level == 0 else "")
+            if node.module.startswith("ablate."):
+                out.add(node.module)
+    return out
+
+
+@pytest.mark.parametrize("leaf", LEAVES)
+def test_leaves_import_no_orchestration(leaf):
+    for path in (PKG / leaf).rglob("*.py"):
+        found = imports(path)
+        assert not found & {"hydra", "omegaconf", "mlflow", "torch"}, path
+        assert not any(m.startswith(("ablate.data", "ablate.config")) for m in found), path
+
+
+def test_world_does_not_import_raster():
+    for path in (PKG / "world").rglob("*.py"):
+        assert not any(m.startswith("ablate.raster") for m in imports(path)), path
