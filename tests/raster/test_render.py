@@ -103,3 +103,12 @@ def test_the_view_must_hold_the_horizon():
     for bad in ({"size_px": 0}, {"size_px": -3}, {"m_per_px": 0.0}, {"ego_ahead_frac": 1.2}):
         with pytest.raises(ValueError, match="raster."):
             RasterConfig(**bad)
+
+
+def test_overlapping_polygons_fill_as_a_union():
+    from ablate.raster.render import SCALE, _fill
+
+    a = np.array([[2, 2], [12, 2], [12, 12], [2, 12]]) * SCALE
+    img = np.zeros((20, 20), np.uint8)
+    _fill(img, [a.astype(np.int32), (a + 4 * SCALE).astype(np.int32)], 255)
+    assert img[8, 8] == 255 and img[4, 4] == 255 and img[14, 14] == 255
