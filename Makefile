@@ -16,8 +16,8 @@ env: $(STAMP)
 
 # The main job: build the smoke dataset (train/val/test caches under runs/cache) and write its preview.
 smoke: env
-	$(BIN)/ablate-data show data=smoke --n 6 --out runs/preview/smoke.png
 	$(BIN)/ablate-data build data=smoke
+	$(BIN)/ablate-data show data=smoke --n 6 --out runs/preview/smoke.png
 
 test: env
 	$(BIN)/python -m pytest -q
