@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from ablate.raster.channels import RasterConfig, channel_names, target_names
-from ablate.world.geometry import box_corners, strip_polygon
+from ablate.world.geometry import box_corners
 from ablate.world.map import light_strip, stop_line_polygon, stop_sign_position
 from ablate.world.scene import Scene
 

@@ -66,13 +66,14 @@ class Builder:
         main_ref = Path(np.array([[-ROAD_HALF_M, 0.0], [ROAD_HALF_M, 0.0]]))
         self.road = add_road(self.m, main_ref, n_main, self.width, self.speed,
                              [ROAD_HALF_M - wc - 1, ROAD_HALF_M + wc + 1], junction_segments=(1,))
+        cross_speed = float(self.rng.uniform(*self.cfg.speed_limit_mps))  # its own speed limit
         if four_way:
             cross_ref = Path(np.array([[0.0, -ROAD_HALF_M], [0.0, ROAD_HALF_M]]))
-            self.cross = add_road(self.m, cross_ref, n_cross, self.width, self.speed,
+            self.cross = add_road(self.m, cross_ref, n_cross, self.width, cross_speed,
                                   [ROAD_HALF_M - wm - 1, ROAD_HALF_M + wm + 1], junction_segments=(1,))
         else:
             side_ref = Path(np.array([[0.0, wm], [0.0, ROAD_HALF_M]]))
-            self.cross = add_road(self.m, side_ref, n_cross, self.width, self.speed, [])
+            self.cross = add_road(self.m, side_ref, n_cross, self.width, cross_speed, [])
         hx, hy = wc + 1.0, wm + (1.0 if four_way else 0.0)
         self.m.junctions.append(np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]))
         self.ego_lane = n_main - 1

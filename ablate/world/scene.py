@@ -14,7 +14,7 @@ from ablate.world.sim import SimResult, simulate
 from ablate.world.spec import ScenarioSpec
 
 CAUSE_KINDS = ("road", "vehicle", "parked_car", "pedestrian", "traffic_light", "stop_sign", "oncoming_vehicle")
-MAX_EPISODE_S = 20.0  # roads are 400 m long; a longer drive would run off the map
+MAX_EPISODE_S = 10.0  # roads run 200 m past the scene centre; a longer drive would reach their end
 
 
 @dataclass(frozen=True, eq=False)

@@ -93,9 +93,6 @@ class Vehicle:
     def desired_speed(self) -> float:
         return max(float(np.interp(self.s, self.path.s, self.v_env)), 0.1)
 
-    def lateral_ref(self, s: np.ndarray | float) -> np.ndarray | float:
-        return self.d + 0.0 * np.asarray(s)
-
     def stop_line_terms(self, t: float, lights, v0: float) -> list[tuple[float, str, int]]:
         cfg, out = self.cfg, []
         for s_line, line in self.stops:

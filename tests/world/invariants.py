@@ -51,10 +51,21 @@ def violations(scene: Scene) -> list[str]:
     if not inside.all():
         t_bad = sim.times[np.nonzero(~inside)[0][0] // 4]
         out.append(f"left the drivable area at t={t_bad:.1f}")
-    limit = max(l.speed_limit_mps for l in m.lanes.values())
-    if ego[:, 3].max() > limit + 0.5:
-        out.append(f"speed {ego[:, 3].max():.2f} above the limit {limit:.2f}")
+    lane_at = np.clip(np.searchsorted(starts, s, side="right") - 1, 0, len(route) - 1)
+    limit = np.array([m.lanes[route[k]].speed_limit_mps for k in lane_at])
+    if (ego[:, 3] > limit + 0.5).any():
+        k = int(np.argmax(ego[:, 3] - limit))
+        out.append(f"speed {ego[k, 3]:.2f} above the limit {limit[k]:.2f} at t={sim.times[k]:.1f}")
     acc = np.diff(ego[:, 3]) / cfg.dt_s
     if acc.max() > e.accel_max_mps2 + 1e-6 or acc.min() < -e.decel_max_mps2 - 1e-6:
         out.append(f"acceleration {acc.min():.2f}..{acc.max():.2f} out of bounds")
+    jerk = np.diff(acc) / cfg.dt_s
+    calm = (acc[1:] > -e.decel_comfort_mps2) & (acc[:-1] > -e.decel_comfort_mps2)  # braking hard is not jerk-limited
+    if (np.abs(jerk[calm]) > e.jerk_max_mps3 + 1e-6).any():
+        out.append(f"jerk {np.abs(jerk[calm]).max():.1f} m/s^3 above the bound")
+    ds = np.linalg.norm(np.diff(ego[:, :2], axis=0), axis=1)
+    moving = ds > 0.5
+    kappa = np.abs(np.diff(np.unwrap(ego[:, 2])))[moving] / ds[moving]
+    if (kappa > e.curvature_max_1pm * 1.1).any():
+        out.append(f"curvature {kappa.max():.3f} 1/m above the bound")
     return out
