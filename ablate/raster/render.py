@@ -3,7 +3,8 @@
 Static map layers are drawn once per scene into a world-aligned canvas that covers every
 requested frame, then warped into each frame (one cv2.warpAffine per three channels);
 dynamic layers are drawn per frame, all boxes of a channel in one cv2.fillPoly call.
-Coordinates are sub-pixel: cv2's fixed-point `shift` with anti-aliased edges.
+Coordinates are sub-pixel: cv2's fixed-point `shift` with anti-aliased edges (cv2 resolves a filled
+polygon's edges to 1/16 px across a row but to whole rows down the image).
 `naive=True` draws everything per frame and per object instead (the benchmark's baseline).
 """
 

@@ -73,19 +73,56 @@ def test_cause_mask_covers_the_cause(world, raster):
     assert cause.any() and (cause & objects).sum() >= 0.8 * cause.sum()
 
 
-def _blur(img):
-    return cv2.blur(img.astype(np.float32), (3, 3))
+def _moments(img, border=4):
+    """Ink and centre of mass away from the border (cv2 clips lines at an image edge a little differently)."""
+    w = img.astype(np.float64)[border:-border, border:-border]
+    mass = w.sum()
+    rows, cols = np.indices(w.shape)
+    return mass, (np.array([(w * rows).sum(), (w * cols).sum()]) / mass if mass else np.zeros(2))
 
 
 def test_fast_path_matches_the_naive_baseline(world, raster):
+    """Warping the canvas resamples thin lines (bilinear), so compare what survives resampling exactly:
+    each channel's ink and its centre of mass. A misplaced layer moves the centre; a lost one, the ink."""
     for seed in range(12):
         sc = generate(seed, world)
         fast, naive = render(sc, raster), Renderer(sc, raster, naive=True).render()
         for a, b in ((fast.inputs, naive.inputs), (fast.targets, naive.targets)):
             for c in range(len(a)):
-                diff = np.abs(_blur(a[c]) - _blur(b[c]))
-                assert diff.mean() < 2.0 and diff.max() < 110, (seed, c, diff.mean(), diff.max())
+                (ma, ca), (mb, cb) = _moments(a[c]), _moments(b[c])
+                # cv2's anti-aliasing of 1-px features (stop lines) depends on their sub-pixel phase
+                assert abs(ma - mb) <= 0.35 * max(ma, mb) + 255, (seed, c, ma, mb)
+                assert np.abs(ca - cb).max() < 1.5, (seed, c, ca, cb)
         assert np.array_equal(fast.ego_future, naive.ego_future)
+
+
+def _polygon_centroid(p):
+    x, y = p[:, 0], p[:, 1]
+    cross = x * np.roll(y, -1) - np.roll(x, -1) * y
+    area = cross.sum() / 2
+    return np.array([((x + np.roll(x, -1)) * cross).sum(), ((y + np.roll(y, -1)) * cross).sum()]) / (6 * area)
+
+
+@pytest.mark.parametrize("naive", [False, True])
+def test_static_layers_land_where_the_map_says(world, naive):
+    """A crosswalk (a large polygon) through the canvas warp and through direct drawing alike."""
+    cfg = RasterConfig(size_px=160, m_per_px=0.3)
+    checked = 0
+    for seed in range(40):
+        sc = generate(seed, world, "crosswalk")
+        out = Renderer(sc, cfg, naive=naive).render()
+        m = ego_matrix(sc.ego_pose, cfg)
+        poly = sc.map.crosswalks[0].polygon @ m[:2, :2].T + m[:2, 2]
+        if poly.min() < 2 or poly.max() > cfg.size_px - 3:
+            continue  # not wholly in view
+        img = out.inputs[CHANNELS.index("roadmap_crosswalks")].astype(np.float64)
+        rows, cols = np.indices(img.shape)
+        got = np.array([(img * cols).sum(), (img * rows).sum()]) / img.sum()
+        err = np.abs(got - _polygon_centroid(poly))
+        # cv2's anti-aliased fill is sub-pixel across a scanline and rounds to whole scanlines down the image
+        assert err[0] < 0.3 and err[1] < 0.55, (seed, got, _polygon_centroid(poly))
+        checked += 1
+    assert checked >= 5
 
 
 def test_episode_canvas_gives_the_same_frames_as_single_renders(world, raster):
