@@ -6,6 +6,7 @@ Nothing here knows about lanes or agents.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,6 +40,20 @@ class Path:
         self.heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
         self.curvature = np.gradient(self.heading, s_new)
 
+    def at(self, values: np.ndarray, s: float) -> float:
+        """values (M,) sampled on this path, linearly interpolated at one arc length: the simulation's
+        inner loop calls this thousands of times, where np.interp's overhead would dominate."""
+        step = self.s[1]
+        u = min(max(s / step, 0.0), len(self.s) - 1.000001)
+        i = int(u)
+        f = u - i
+        return float(values[i] * (1.0 - f) + values[i + 1] * f)
+
+    def pose_at(self, s: float, d: float = 0.0) -> tuple[float, float, float]:
+        """Scalar `pose`: (x, y, heading) at arc length s and lateral offset d."""
+        h = self.at(self.heading, s)
+        return self.at(self.xy[:, 0], s) - math.sin(h) * d, self.at(self.xy[:, 1], s) + math.cos(h) * d, h
+
     @property
     def length(self) -> float:
         return float(self.s[-1])
@@ -55,20 +70,25 @@ class Path:
         return np.interp(s, self.s, self.curvature)
 
     def project(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Arc length and signed lateral offset of points (N, 2) on this path (nearest segment)."""
+        """Arc length and signed lateral offset of points (N, 2) on this path (nearest segment).
+
+        The nearest vertex picks two candidate segments; only those are solved exactly."""
         pts = np.atleast_2d(np.asarray(pts, dtype=np.float64))
-        a, b = self.xy[:-1], self.xy[1:]
-        ab = b - a  # (M-1, 2)
-        ab2 = np.maximum((ab**2).sum(1), 1e-12)
-        ap = pts[:, None, :] - a[None]  # (N, M-1, 2)
-        t = np.clip((ap * ab[None]).sum(-1) / ab2[None], 0.0, 1.0)
-        foot = a[None] + t[..., None] * ab[None]
-        dist2 = ((pts[:, None, :] - foot) ** 2).sum(-1)
-        j = dist2.argmin(1)
+        xy = self.xy
+        j = ((pts[:, None, :] - xy[None]) ** 2).sum(-1).argmin(1)  # (N,) nearest vertex
+        seg = np.stack([np.clip(j - 1, 0, len(xy) - 2), np.clip(j, 0, len(xy) - 2)], 1)  # (N, 2)
+        a, b = xy[seg], xy[seg + 1]  # (N, 2, 2)
+        ab = b - a
+        ab2 = np.maximum((ab**2).sum(-1), 1e-12)
+        ap = pts[:, None, :] - a
+        t = np.clip((ap * ab).sum(-1) / ab2, 0.0, 1.0)
+        dist2 = ((ap - t[..., None] * ab) ** 2).sum(-1)
+        k = dist2.argmin(1)
         rows = np.arange(len(pts))
-        s = self.s[j] + t[rows, j] * np.sqrt(ab2[j])
-        cross = ab[j, 0] * ap[rows, j, 1] - ab[j, 1] * ap[rows, j, 0]
-        d = np.sign(cross) * np.sqrt(dist2[rows, j])
+        sj, tj = seg[rows, k], t[rows, k]
+        s = self.s[sj] + tj * np.sqrt(ab2[rows, k])
+        cross = ab[rows, k, 0] * ap[rows, k, 1] - ab[rows, k, 1] * ap[rows, k, 0]
+        d = np.sign(cross) * np.sqrt(dist2[rows, k])
         return s, d
 
     def slice(self, s0: float, s1: float) -> "Path":
@@ -81,7 +101,11 @@ class Path:
         return Path(np.stack([x, y], 1))
 
     def reversed(self) -> "Path":
-        return Path(self.xy[::-1].copy())
+        """The same path driven the other way (uniform samples stay uniform: no resampling)."""
+        out = Path.__new__(Path)
+        out.xy, out.s = self.xy[::-1].copy(), self.s[-1] - self.s[::-1]
+        out.heading, out.curvature = self.heading[::-1] + np.pi, -self.curvature[::-1]
+        return out
 
 
 def concat_paths(paths: list[Path]) -> Path:

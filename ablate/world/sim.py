@@ -61,7 +61,7 @@ class Vehicle:
         self.lane_ids = set(spec.route)
         # desired-speed envelope: lane limit x factor, curve speed, reachable with comfortable braking
         lane_idx = np.clip(np.searchsorted(starts, self.path.s, side="right") - 1, 0, len(lengths) - 1)
-        limit = np.array([m.lanes[spec.route[k]].speed_limit_mps for k in lane_idx]) * spec.speed_factor
+        limit = np.array([m.lanes[i].speed_limit_mps for i in spec.route])[lane_idx] * spec.speed_factor
         kappa = np.convolve(np.abs(self.path.curvature), np.ones(7) / 7, mode="same")
         v_lim = np.minimum(limit, np.sqrt(cfg.lateral_accel_max_mps2 / np.maximum(kappa, 1e-6)))
         v_lim[-1] = 0.0  # the road ends: stop there
@@ -91,7 +91,7 @@ class Vehicle:
         return self.s + self.L / 2
 
     def desired_speed(self) -> float:
-        return max(float(np.interp(self.s, self.path.s, self.v_env)), 0.1)
+        return max(self.path.at(self.v_env, self.s), 0.1)
 
     def stop_line_terms(self, t: float, lights, v0: float) -> list[tuple[float, str, int]]:
         cfg, out = self.cfg, []
@@ -269,13 +269,13 @@ class Sim:
             if k in self.vehicles:
                 v = self.vehicles[k]
                 d = self.ego_d if k == 0 else v.d
-                x, y, h = v.path.pose(v.s, d)
+                x, y, h = v.path.pose_at(v.s, d)
                 out[k] = (x, y, h + (self.psi if k == 0 else 0.0), v.v)
             elif a.type == "parked":
                 out[k] = (*a.pose, 0.0)
             else:
                 s = self.ped_s[k]
-                x, y, h = a.path.pose(s)
+                x, y, h = a.path.pose_at(s)
                 moving = a.v0_mps if (a.crosswalk is None or self.ped_crossing.get(k) == "cross") else 0.0
                 out[k] = (x, y, h, moving if s < a.path.length else 0.0)
         return out
@@ -311,7 +311,7 @@ class Sim:
             found += self._project_candidates(i, project, poses)
         out = []
         v0 = vi.desired_speed()
-        heading = float(np.interp(vi.s, vi.path.s, vi.path.heading))
+        heading = vi.path.at(vi.path.heading, vi.s)
         for j, gap in found:
             v_lead = max(0.0, poses[j, 3] * math.cos(poses[j, 2] - heading))
             a = _idm(self.ecfg, vi.v, v0, gap, v_lead, self.ecfg.min_gap_m)
@@ -360,7 +360,7 @@ class Sim:
             if vj.s - vj.L / 2 > o_out:
                 continue
             t_arr = max(0.0, o_in - vj.front) / max(vj.v, vj.desired_speed(), 0.5)
-            v_cap = float(np.interp(e_in, ego.path.s, ego.v_env))
+            v_cap = ego.path.at(ego.v_env, e_in)
             t_clear = _time_to_cover(e_out - (ego.s - ego.L / 2), ego.v, 1.0, v_cap)
             if t_arr < t_clear + self.ecfg.yield_margin_s:
                 a = _idm(self.ecfg, ego.v, v0, e_in - ego.front, 0.0, self.ecfg.stop_line_gap_m)
@@ -403,7 +403,7 @@ class Sim:
     def _steer(self, dist: float) -> None:
         """Ego lateral control in Frenet coordinates: feed-forward of the route and d_ref, plus PD."""
         ego, e = self.ego, self.ecfg
-        kp = float(ego.path.kappa(ego.s))
+        kp = ego.path.at(ego.path.curvature, ego.s)
         d_r, d_r1, d_r2 = (float(x) for x in self.d_ref(ego.s))
         k1, k2 = 0.04, 0.32  # natural frequency 0.2 / m, damping 0.8
         cmd = kp + d_r2 + k1 * (d_r - self.ego_d) + k2 * (math.atan(d_r1) - self.psi)
