@@ -5,13 +5,12 @@ Rasterization: samples/s on one core for a busy scene (~36 lanes, ~34 agents x 5
 naive baseline measured in the same run (every channel redrawn per frame, one cv2 call per element).
 Build: end-to-end dataset build (simulate + render + write the cache) with 2 processes.
 
-    python benchmarks/world_data.py [--frames-repeat 5] [--build-n 200]
+    python benchmarks/world_data.py [--frames-repeat 7] [--build-n 400]
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import tempfile
 import time
@@ -28,19 +27,21 @@ from ablate.world import WorldConfig  # noqa: E402
 
 
 def rate(renderer: Renderer, frames: list[int], targets: bool, repeat: int) -> float:
+    """Samples/s of the best of `repeat` passes over the frames, after one warm-up pass (as timeit does:
+    the best pass is the one least disturbed by the rest of the machine)."""
     runs = []
-    for _ in range(repeat):
+    for _ in range(repeat + 1):
         t = time.perf_counter()
         for f in frames:
             renderer.render(f, targets=targets)
         runs.append(len(frames) / (time.perf_counter() - t))
-    return statistics.median(runs)
+    return max(runs[1:])
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--frames-repeat", type=int, default=5)
-    ap.add_argument("--build-n", type=int, default=200)
+    ap.add_argument("--frames-repeat", type=int, default=7)
+    ap.add_argument("--build-n", type=int, default=400)
     args = ap.parse_args()
     cv2.setNumThreads(1)  # one core
     world = WorldConfig()
