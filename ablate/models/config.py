@@ -1,0 +1,113 @@
+"""Typed model configuration; variants A-F are presets of it. Impossible combinations fail here."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+from ablate.nn.attention import ATTENTION
+from ablate.nn.posenc import POSENC
+
+BOTTLENECKS = ("none", "bottleneck")
+POOLINGS = ("sum", "mean", "weighted")
+PERCEPTIONS = ("none", "rnn")
+VARIANTS = ("A", "B", "C", "D", "E", "F")
+
+
+def _choice(key: str, value: str, valid) -> None:
+    if value not in valid:
+        raise ValueError(f"model.{key}: unknown option {value!r}; valid: {', '.join(valid)}")
+
+
+@dataclass
+class FeatureNetConfig:
+    """Convolutional encoder: a stem, one stage per halving (residual blocks), dilated context blocks
+    at the output stride (the receptive field), multi-scale skips pooled to the output, d channels out."""
+
+    width: int = 16  # channels after the stem; doubled per stage up to out_channels
+    out_channels: int = 32  # d
+    stride: int = 4  # output stride, a power of two
+    blocks: int = 1  # residual blocks per stage
+    dilations: list[int] = field(default_factory=lambda: [1, 2, 4])
+
+    def __post_init__(self) -> None:
+        if self.stride < 1 or self.stride & (self.stride - 1):
+            raise ValueError(f"model.feature_net.stride must be a power of two, got {self.stride}")
+        for k in ("width", "out_channels", "blocks"):
+            if getattr(self, k) < 1:
+                raise ValueError(f"model.feature_net.{k} must be >= 1, got {getattr(self, k)}")
+
+    @property
+    def receptive_field_px(self) -> int:
+        """Receptive field of one output cell in input pixels (stem, stages, context blocks)."""
+        rf, jump = 3, 1
+        for _ in range(self.stride.bit_length() - 1):
+            jump *= 2
+            rf += 2 * 2 * jump * self.blocks
+        for d in self.dilations:
+            rf += 2 * 2 * d * jump
+        return rf
+
+
+@dataclass
+class ModelConfig:
+    feature_net: FeatureNetConfig = field(default_factory=FeatureNetConfig)
+    attention: str = "none"  # none | mlp | local | atrous
+    attention_hidden: int = 32
+    bottleneck: str = "none"  # none | bottleneck
+    z_dim: int = 32  # size of z, the bottleneck vector
+    pooling: str = "sum"  # sum (the paper's equation) | mean | weighted (z = sum_i alpha_i g([f_i; v_i]))
+    bottleneck_input: str = "all"  # channel group feeding the bottleneck's FeatureNet ("all" = every channel, I)
+    dense_input: str = "dense"  # channel group of the dense branch (S)
+    object_input: str = "objects"  # channel group of the object branch (O)
+    posenc: str = "none"  # none | fourier
+    perception: str = "none"  # none | rnn
+    agent_hidden: int = 32
+
+    def __post_init__(self) -> None:
+        if isinstance(self.feature_net, dict):
+            self.feature_net = FeatureNetConfig(**self.feature_net)
+        ATTENTION.check(self.attention)
+        POSENC.check(self.posenc)
+        _choice("bottleneck", self.bottleneck, BOTTLENECKS)
+        _choice("pooling", self.pooling, POOLINGS)
+        _choice("perception", self.perception, PERCEPTIONS)
+        if self.bottleneck != "none" and self.attention == "none":
+            raise ValueError("model.bottleneck needs an attention kind: set model.attention to one of "
+                             f"{', '.join(n for n in ATTENTION.names() if n != 'none')}")
+        if self.posenc != "none" and self.bottleneck == "none":
+            raise ValueError("model.posenc encodes positions for the bottleneck's pooling; without a bottleneck "
+                             "it has nothing to do: set model.bottleneck=bottleneck or model.posenc=none")
+        if self.perception != "none" and self.bottleneck == "none":
+            raise ValueError("model.perception feeds A_O into the bottleneck branch (f'_i = [f_i; a_i]): "
+                             "set model.bottleneck=bottleneck or model.perception=none")
+        if self.posenc == "fourier" and self.feature_net.out_channels % 4:
+            raise ValueError(f"model.posenc=fourier needs model.feature_net.out_channels divisible by 4, "
+                             f"got {self.feature_net.out_channels}")
+        for k in ("z_dim", "agent_hidden", "attention_hidden"):
+            if getattr(self, k) < 1:
+                raise ValueError(f"model.{k} must be >= 1, got {getattr(self, k)}")
+
+
+def variant(name: str, base: ModelConfig | None = None) -> ModelConfig:
+    """The paper's Fig. 6 ablation as presets over `base` (default sizes when None)."""
+    base = base or ModelConfig()
+    presets = {
+        "A": {},
+        "B": {"attention": "mlp"},
+        "C": {"attention": "mlp", "bottleneck": "bottleneck"},
+        "D": {"attention": "mlp", "bottleneck": "bottleneck", "perception": "rnn"},
+        "E": {"attention": "atrous", "bottleneck": "bottleneck", "perception": "rnn"},
+        "F": {"attention": "atrous", "bottleneck": "bottleneck", "perception": "rnn", "posenc": "fourier"},
+    }
+    if name not in presets:
+        raise ValueError(f"unknown variant {name!r}; valid: {', '.join(VARIANTS)}")
+    keep = {k: getattr(base, k) for k in ("feature_net", "attention_hidden", "z_dim", "pooling", "bottleneck_input",
+                                           "dense_input", "object_input", "agent_hidden")}
+    return replace(ModelConfig(**keep), **presets[name])
+
+
+FEATURE_NETS = {
+    "cpu": FeatureNetConfig(),
+    "paper": FeatureNetConfig(width=32, out_channels=128, stride=8, blocks=2, dilations=[1, 2, 4, 8]),
+    "debug": FeatureNetConfig(width=8, out_channels=8, stride=4, blocks=1, dilations=[1]),
+}

@@ -1,0 +1,43 @@
+"""Ego-frame metres <-> the feature grid: which cell a waypoint falls in and where inside it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+
+@dataclass(frozen=True)
+class Grid:
+    size_px: int
+    m_per_px: float
+    ego_ahead_frac: float
+    stride: int
+
+    @property
+    def h(self) -> int:
+        return self.size_px // self.stride
+
+    @property
+    def w(self) -> int:
+        return self.size_px // self.stride
+
+    def to_cells(self, xy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(..., 2) ego frame (x forward, y left, m) -> flat cell index (...) and offset (..., 2) in
+        cells, (column, row), in [-0.5, 0.5) from the cell's centre. Heading up: ahead is row 0."""
+        col = self.size_px / 2 - xy[..., 1] / self.m_per_px  # pixel edges: 0 .. size_px
+        row = self.size_px * self.ego_ahead_frac - xy[..., 0] / self.m_per_px
+        fc, fr = col / self.stride, row / self.stride
+        ci = fc.floor().clamp(0, self.w - 1)
+        ri = fr.floor().clamp(0, self.h - 1)
+        offset = torch.stack([fc - ci - 0.5, fr - ri - 0.5], -1).clamp(-0.5, 0.5)
+        return (ri * self.w + ci).long(), offset
+
+    def to_metres(self, index: torch.Tensor, offset: torch.Tensor) -> torch.Tensor:
+        """Inverse of to_cells: flat cell index (...) + offset (..., 2) -> ego-frame (..., 2) metres."""
+        ri, ci = (index // self.w).to(offset.dtype), (index % self.w).to(offset.dtype)
+        col = (ci + 0.5 + offset[..., 0]) * self.stride
+        row = (ri + 0.5 + offset[..., 1]) * self.stride
+        x = (self.size_px * self.ego_ahead_frac - row) * self.m_per_px
+        y = (self.size_px / 2 - col) * self.m_per_px
+        return torch.stack([x, y], -1)
