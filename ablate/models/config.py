@@ -55,15 +55,18 @@ class ModelConfig:
     attention_hidden: int = 32
     bottleneck: str = "none"  # none | bottleneck
     z_dim: int = 32  # size of z, the bottleneck vector
-    pooling: str = "sum"  # sum (the paper's equation) | mean | weighted (z = sum_i alpha_i g([f_i; v_i]))
+    pooling: str = "mean"  # mean (the text: "an average pooling layer") | sum (eq. 2) | weighted: sum_i alpha_i g([f_i; v_i])
     bottleneck_input: str = "all"  # channel group feeding the bottleneck's FeatureNet ("all" = every channel, I)
     dense_input: str = "dense"  # channel group of the dense branch (S)
     object_input: str = "objects"  # channel group of the object branch (O)
     posenc: str = "none"  # none | fourier
     perception: str = "none"  # none | rnn
     agent_hidden: int = 32
+    rnn_kernel: int = 1  # gate convolutions of AgentRNN / PerceptionRNN; spatial context comes from FeatureNet
 
     def __post_init__(self) -> None:
+        if self.rnn_kernel < 1 or self.rnn_kernel % 2 == 0:
+            raise ValueError(f"model.rnn_kernel must be an odd size >= 1, got {self.rnn_kernel}")
         if isinstance(self.feature_net, dict):
             self.feature_net = FeatureNetConfig(**self.feature_net)
         ATTENTION.check(self.attention)
@@ -102,7 +105,7 @@ def variant(name: str, base: ModelConfig | None = None) -> ModelConfig:
     if name not in presets:
         raise ValueError(f"unknown variant {name!r}; valid: {', '.join(VARIANTS)}")
     keep = {k: getattr(base, k) for k in ("feature_net", "attention_hidden", "z_dim", "pooling", "bottleneck_input",
-                                           "dense_input", "object_input", "agent_hidden")}
+                                           "dense_input", "object_input", "agent_hidden", "rnn_kernel")}
     return replace(ModelConfig(**keep), **presets[name])
 
 

@@ -51,7 +51,7 @@ class Driver(nn.Module):
         if self.perception:
             self.object_features = FeatureNet(len(channels["objects"]), fn)  # F_O
             self.object_attention = ATTENTION.build("atrous", d, cfg.attention_hidden)
-            self.perception_rnn = PerceptionRNN(d, cfg.agent_hidden, steps)
+            self.perception_rnn = PerceptionRNN(d, cfg.agent_hidden, steps, cfg.rnn_kernel)
         c_att = d * (2 if self.perception else 1)  # f'_i = [f_i; a_i]
         self.attention = ATTENTION.build(cfg.attention, c_att, cfg.attention_hidden)
         self.bottleneck = cfg.bottleneck != "none"
@@ -65,7 +65,7 @@ class Driver(nn.Module):
             c_ctx = d + cfg.z_dim
         else:
             c_ctx = c_att
-        self.agent = AgentRNN(c_ctx, cfg.agent_hidden, steps)
+        self.agent = AgentRNN(c_ctx, cfg.agent_hidden, steps, cfg.rnn_kernel)
 
     def forward(self, inputs: torch.Tensor) -> DriverOutput:
         x = inputs.float() / 255.0 if inputs.dtype == torch.uint8 else inputs

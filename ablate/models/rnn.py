@@ -16,12 +16,12 @@ class AgentRNN(nn.Module):
 
     HEADS = 6  # waypoint logit, offset (2), heading, speed, box logit
 
-    def __init__(self, c_ctx: int, hidden: int, steps: int) -> None:
+    def __init__(self, c_ctx: int, hidden: int, steps: int, kernel: int = 1) -> None:
         super().__init__()
         self.steps = steps
-        self.ctx = nn.Conv2d(c_ctx, hidden, 3, padding=1)
+        self.ctx = nn.Conv2d(c_ctx, hidden, 3, padding=1)  # once per forward, outside the recurrence
         self.state = nn.Conv2d(3, hidden, 3, padding=1)  # k/K, M_{k-1}, B_{k-1}
-        self.cell = ConvGRUCell(hidden, hidden)
+        self.cell = ConvGRUCell(hidden, hidden, kernel)
         self.heads = nn.Conv2d(hidden, self.HEADS, 1)
 
     def forward(self, ctx: torch.Tensor) -> torch.Tensor:
@@ -45,12 +45,12 @@ class AgentRNN(nn.Module):
 class PerceptionRNN(nn.Module):
     """Other agents' future box heatmaps for k = 1..K from the attended object features A_O."""
 
-    def __init__(self, c_in: int, hidden: int, steps: int) -> None:
+    def __init__(self, c_in: int, hidden: int, steps: int, kernel: int = 1) -> None:
         super().__init__()
         self.steps = steps
         self.inp = nn.Conv2d(c_in, hidden, 3, padding=1)
         self.state = nn.Conv2d(2, hidden, 3, padding=1)  # k/K, previous heatmap
-        self.cell = ConvGRUCell(hidden, hidden)
+        self.cell = ConvGRUCell(hidden, hidden, kernel)
         self.head = nn.Conv2d(hidden, 1, 1)
 
     def forward(self, a_o: torch.Tensor) -> torch.Tensor:

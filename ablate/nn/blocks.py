@@ -6,9 +6,14 @@ import torch
 from torch import nn
 
 
+def norm(c: int) -> nn.GroupNorm:
+    """Group norm: the same statistics in training and evaluation, whatever the (small, CPU) batch."""
+    return nn.GroupNorm(max(1, c // 8), c)
+
+
 def conv_bn(c_in: int, c_out: int, k: int = 3, stride: int = 1, dilation: int = 1) -> nn.Sequential:
     pad = dilation * (k // 2)
-    return nn.Sequential(nn.Conv2d(c_in, c_out, k, stride, pad, dilation=dilation, bias=False), nn.BatchNorm2d(c_out))
+    return nn.Sequential(nn.Conv2d(c_in, c_out, k, stride, pad, dilation=dilation, bias=False), norm(c_out))
 
 
 class ResBlock(nn.Module):
@@ -26,12 +31,12 @@ class ResBlock(nn.Module):
 
 
 class ConvGRUCell(nn.Module):
-    """A GRU whose gates are 3x3 convolutions: the recurrent core of AgentRNN and PerceptionRNN."""
+    """A GRU whose gates are k x k convolutions: the recurrent core of AgentRNN and PerceptionRNN."""
 
-    def __init__(self, c_in: int, hidden: int) -> None:
+    def __init__(self, c_in: int, hidden: int, kernel: int = 3) -> None:
         super().__init__()
-        self.gates = nn.Conv2d(c_in + hidden, 2 * hidden, 3, padding=1)
-        self.cand = nn.Conv2d(c_in + hidden, hidden, 3, padding=1)
+        self.gates = nn.Conv2d(c_in + hidden, 2 * hidden, kernel, padding=kernel // 2)
+        self.cand = nn.Conv2d(c_in + hidden, hidden, kernel, padding=kernel // 2)
 
     def forward(self, x: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
         r, u = torch.sigmoid(self.gates(torch.cat([x, h], 1))).chunk(2, 1)

@@ -1,0 +1,149 @@
+"""Variants A-F and their components: shapes, normalisation, gradients, presets, bad combinations."""
+
+import math
+
+import pytest
+import torch
+
+from ablate.losses import LossWeights, targets, total
+from ablate.models import FEATURE_NETS, VARIANTS, ModelConfig, build_model, variant
+from ablate.nn import ATTENTION, fourier_basis, spatial_softmax
+from ablate.raster import RasterConfig
+from ablate.world import WorldConfig
+
+SMALL = ModelConfig(feature_net=FEATURE_NETS["debug"], agent_hidden=8, attention_hidden=8, z_dim=8)
+
+
+def fake_batch(n=2, size=96, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    t = torch.zeros(n, 22, size, size, dtype=torch.uint8)
+    t[:, 0, 20:90, 30:66] = 255  # drivable
+    t[:, 1, 30:40, 44:52] = 255  # cause
+    for k in range(10):
+        t[:, 2 + k, 70 - 3 * k : 78 - 3 * k, 45:50] = 255  # ego boxes moving up
+        t[:, 12 + k, 20:28, 60:64] = 255  # an object
+    fut = torch.zeros(n, 10, 4)
+    fut[..., 0] = torch.arange(1, 11) * 1.5
+    fut[..., 3] = 7.5
+    past = torch.zeros(n, 5, 4)
+    past[..., 0] = torch.arange(-4, 1) * 1.5
+    past[..., 3] = 7.5
+    return {"inputs": torch.randint(0, 256, (n, 17, size, size), generator=g, dtype=torch.uint8), "targets": t,
+            "ego_future": fut, "ego_past": past}
+
+
+def model(name, base=SMALL):
+    torch.manual_seed(0)
+    return build_model(variant(name, base), RasterConfig(), WorldConfig())
+
+
+@pytest.mark.parametrize("name", VARIANTS)
+def test_output_shapes_and_normalisation(name):
+    m = model(name)
+    out = m(fake_batch()["inputs"])
+    h = w = 96 // SMALL.feature_net.stride
+    assert out.waypoint_logits.shape == (2, 10, h, w) and out.offset.shape == (2, 10, 2, h, w)
+    assert out.waypoints.shape == (2, 10, 2) and out.headings.shape == (2, 10) and out.speeds.shape == (2, 10)
+    heat = torch.softmax(out.waypoint_logits.flatten(2), -1)
+    assert torch.allclose(heat.sum(-1), torch.ones(2, 10))
+    for alpha in (out.attention, out.object_attention):
+        if alpha is not None:
+            assert alpha.shape == (2, h, w) and torch.allclose(alpha.sum((1, 2)), torch.ones(2), atol=1e-5)
+    m.eval()
+    again = m(fake_batch()["inputs"])
+    assert type(again) is type(out) and again.waypoints.shape == out.waypoints.shape  # one output type in every mode
+
+
+@pytest.mark.parametrize("name", VARIANTS)
+def test_every_parameter_receives_a_gradient(name):
+    m = model(name)
+    batch = fake_batch()
+    out = m(batch["inputs"])
+    loss, _ = total(out, targets(batch, m.grid, m.steps), LossWeights(entropy=0.1))
+    loss.backward()
+    dead = [n for n, p in m.named_parameters() if p.grad is None or not torch.isfinite(p.grad).all() or p.grad.abs().sum() == 0]
+    assert not dead, dead
+
+
+def test_presets_hold_the_papers_modules():
+    cfg = {n: variant(n) for n in VARIANTS}
+    assert [cfg[n].attention for n in VARIANTS] == ["none", "mlp", "mlp", "mlp", "atrous", "atrous"]
+    assert [cfg[n].bottleneck for n in VARIANTS] == ["none", "none"] + ["bottleneck"] * 4
+    assert [cfg[n].perception for n in VARIANTS] == ["none"] * 3 + ["rnn"] * 3
+    assert [cfg[n].posenc for n in VARIANTS] == ["none"] * 5 + ["fourier"]
+    mods = {n: {k for k, _ in model(n).named_children()} for n in VARIANTS}
+    assert mods["A"] == {"features", "agent"}
+    assert mods["B"] == {"features", "attention", "agent"}
+    assert mods["C"] == {"features", "attention", "g", "dense_features", "agent"}
+    assert mods["D"] == mods["C"] | {"object_features", "object_attention", "perception_rnn"}
+    assert model("F").basis.shape[0] == SMALL.feature_net.out_channels and model("E").basis.shape[0] == 0
+    assert type(model("E").attention.logits).__name__ == "AtrousLogits"
+
+
+def test_parameter_counts_grow_as_components_are_added():
+    counts = [sum(p.numel() for p in model(n).parameters()) for n in VARIANTS]
+    assert counts == sorted(counts) and len(set(counts)) == len(counts), counts
+
+
+@pytest.mark.parametrize("kind", [k for k in ATTENTION.names() if k != "none"])
+def test_attention_kinds_softmax_over_the_whole_grid(kind):
+    att = ATTENTION.build(kind, 8, 8)
+    alpha = att(torch.randn(3, 8, 6, 5))
+    assert alpha.shape == (3, 6, 5)
+    assert torch.allclose(alpha.sum((1, 2)), torch.ones(3), atol=1e-5)
+
+
+def test_spatial_softmax_is_not_over_one_axis():
+    logits = torch.zeros(1, 4, 4)
+    logits[0, 1, 2] = 10.0
+    a = spatial_softmax(logits)
+    assert torch.isclose(a.sum(), torch.tensor(1.0))
+    assert a[0, 1, 2] > 0.99 and a[0, :, 0].sum() < 0.01  # a per-row softmax would give each row mass 1
+
+
+def test_positional_encoding_follows_the_formula():
+    d, h, w = 8, 5, 7
+    v = fourier_basis(h, w, d)
+    assert v.shape == (d, h, w)
+    for j in range(d // 4):
+        f = 1000.0 ** (4 * j / d)
+        for y, x in ((0, 0), (3, 6), (4, 2)):
+            assert math.isclose(v[j, y, x], math.sin(x / f), abs_tol=1e-6)
+            assert math.isclose(v[d // 4 + j, y, x], math.cos(x / f), abs_tol=1e-6)
+            assert math.isclose(v[d // 2 + j, y, x], math.sin(y / f), abs_tol=1e-6)
+            assert math.isclose(v[3 * d // 4 + j, y, x], math.cos(y / f), abs_tol=1e-6)
+    with pytest.raises(ValueError, match="multiple of 4"):
+        fourier_basis(2, 2, 6)
+
+
+def test_grid_round_trip():
+    m = model("A")
+    xy = torch.tensor([[[3.3, -1.2], [10.0, 0.0], [25.7, 4.4]]])
+    cell, off = m.grid.to_cells(xy)
+    assert torch.allclose(m.grid.to_metres(cell, off), xy, atol=1e-5)
+    assert (off.abs() <= 0.5).all()
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"posenc": "fourier"}, "model.posenc encodes positions for the bottleneck"),
+    ({"bottleneck": "bottleneck"}, "model.bottleneck needs an attention kind"),
+    ({"attention": "global"}, "unknown attention kind 'global'; valid: none, mlp, local, atrous"),
+    ({"pooling": "max"}, "model.pooling: unknown option 'max'; valid: sum, mean, weighted"),
+    ({"perception": "rnn"}, "model.perception feeds A_O into the bottleneck branch"),
+    ({"rnn_kernel": 2}, "model.rnn_kernel must be an odd size"),
+])
+def test_impossible_combinations_are_refused(kw, message):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        ModelConfig(**kw)
+
+
+def test_build_refuses_what_the_raster_cannot_give():
+    with pytest.raises(ValueError, match="stride 8 does not divide raster.size_px 100"):
+        build_model(ModelConfig(feature_net={"stride": 8}), RasterConfig(size_px=100), WorldConfig())
+    no_objects = RasterConfig(groups={"dense": ["roadmap", "route"]})
+    with pytest.raises(ValueError, match="model.perception=rnn needs its object channels"):
+        build_model(variant("D"), no_objects, WorldConfig())
+    with pytest.raises(ValueError, match="unknown variant 'G'"):
+        variant("G")
+    with pytest.raises(ValueError, match="channel group 'lidar' is not defined"):
+        build_model(ModelConfig(bottleneck_input="lidar"), RasterConfig(), WorldConfig())

@@ -1,0 +1,114 @@
+"""Training engine: learning works (overfit), runs repeat exactly, bad numbers stop loudly, checkpoints load."""
+
+import math
+
+import pytest
+import torch
+
+from ablate.data import SplitConfig, build
+from ablate.data.dataset import DrivingDataset
+from ablate.engine import (MemoryTracker, NonFiniteLoss, TrainerConfig, evaluate, fit, load_checkpoint, save_checkpoint,
+                           seed_everything, train_step)
+from ablate.losses import LossWeights
+from ablate.models import FEATURE_NETS, ModelConfig, build_model, variant
+from ablate.raster import RasterConfig
+from ablate.world import WorldConfig
+
+SMALL = ModelConfig(feature_net=FEATURE_NETS["debug"], agent_hidden=16, attention_hidden=16, z_dim=16)
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cache")
+    w, r = WorldConfig(), RasterConfig()
+    return {s: DrivingDataset(build(w, r, SplitConfig(start, n), root, s, workers=1, progress=False))
+            for s, start, n in (("train", 0, 8), ("val", 10_000, 4), ("test", 20_000, 4))}
+
+
+def _batch(ds, n):
+    return {k: torch.stack([ds[i][k] for i in range(n)]) for k in ds[0]}
+
+
+def _model(name):
+    return build_model(variant(name, SMALL), RasterConfig(), WorldConfig())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, steps", [("A", 500), ("F", 300)])
+def test_a_small_batch_is_learnt_far_below_constant_velocity(data, name, steps):
+    seed_everything(0, 2)
+    m = _model(name)
+    batch = _batch(data["train"], 4)
+    opt = torch.optim.Adam(m.parameters(), lr=1e-2)
+    for step in range(1, steps + 1):
+        train_step(m, batch, opt, LossWeights(), step)
+    ev = evaluate(m, [batch], LossWeights(), 0.2)
+    assert ev["ade"] < 0.5 * ev["cv_ade"], {k: ev[k] for k in ("ade", "cv_ade", "loss_waypoint", "loss_offset")}
+
+
+def test_same_seed_same_weights(data):
+    def run():
+        seed_everything(3, 2)
+        m = _model("B")
+        opt = torch.optim.Adam(m.parameters(), lr=1e-3)
+        for step in range(1, 4):
+            train_step(m, _batch(data["train"], 4), opt, LossWeights(), step)
+        return torch.cat([p.detach().flatten() for p in m.parameters()])
+
+    assert torch.equal(run(), run())
+
+
+def test_non_finite_loss_stops_with_a_clear_message(data):
+    m = _model("A")
+    opt = torch.optim.Adam(m.parameters(), lr=1e-3)
+    batch = _batch(data["train"], 2)
+    batch["ego_future"] = batch["ego_future"].clone()
+    batch["ego_future"][0, 0, 3] = float("nan")  # a NaN speed label
+    with pytest.raises(NonFiniteLoss, match=r"the loss became nan at step 7 \(speed=nan\); lower trainer.lr or check the data"):
+        train_step(m, batch, opt, LossWeights(), 7)
+
+
+def test_fit_logs_validation_and_test_and_saves_a_loadable_checkpoint(data, tmp_path):
+    seed_everything(0, 2)
+    m = _model("F")
+    tracker = MemoryTracker()
+    cfg = TrainerConfig(steps=4, batch_size=4, eval_every=2)
+    final = fit(m, data["train"], data["val"], data["test"], cfg, LossWeights(), tracker, 0.2, tmp_path / "model.pt")
+    steps_with_val = [s for s, v in tracker.history if "val/ade" in v]
+    assert steps_with_val == [2, 4]
+    for key in ("test/ade", "test/fde", "test/cv_ade", "test/collision_m2", "test/collision_rate", "test/offroad_rate",
+                "test/entropy", "test/entropy_norm", "test/cause_mass", "test/cause_lift", "test/loss_waypoint"):
+        assert key in final and math.isfinite(final[key]), key
+    lrs = [v["train/lr"] for _, v in tracker.history if "train/lr" in v]
+    assert lrs == sorted(lrs, reverse=True) and lrs[0] < cfg.lr  # exponential decay
+    fresh = _model("F")
+    load_checkpoint(fresh, tmp_path / "model.pt")
+    for (k, a), b in zip(m.state_dict().items(), fresh.state_dict().values()):
+        assert torch.equal(a, b), k
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_checkpoint_write_is_atomic(tmp_path, monkeypatch):
+    m = _model("A")
+    save_checkpoint(m, tmp_path / "ok.pt")
+
+    def boom(*a, **k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(torch, "save", boom)
+    with pytest.raises(OSError):
+        save_checkpoint(m, tmp_path / "ok.pt")
+    load_checkpoint(_model("A"), tmp_path / "ok.pt")  # the old checkpoint is intact
+
+
+@pytest.mark.parametrize("kw, message", [({"steps": -1}, "trainer.steps must be >= 1"),
+                                         ({"lr": 0.0}, "trainer.lr must be a positive number"),
+                                         ({"lr_decay": 1.5}, "trainer.lr_decay must lie in")])
+def test_bad_trainer_config(kw, message):
+    with pytest.raises(ValueError, match=message):
+        TrainerConfig(**kw)
+
+
+def test_bad_loss_weight():
+    with pytest.raises(ValueError, match="loss.collision must be a finite weight"):
+        LossWeights(collision=-1.0)

@@ -1,0 +1,80 @@
+"""Metric formulas against hand-computed cases."""
+
+import math
+
+import torch
+
+from ablate import metrics
+
+
+def test_ade_fde_of_a_known_offset():
+    gt = torch.zeros(1, 10, 2)
+    gt[..., 0] = torch.arange(1, 11, dtype=torch.float32)
+    pred = gt.clone()
+    pred[..., 1] += 0.5  # half a metre to the left at every step
+    pred[0, -1, 1] += 1.5  # and two at the last
+    assert math.isclose(metrics.ade(pred, gt).item(), (9 * 0.5 + 2.0) / 10, rel_tol=1e-6)
+    assert math.isclose(metrics.fde(pred, gt).item(), 2.0, rel_tol=1e-6)
+
+
+def test_entropy_uniform_is_log_l_and_one_hot_is_zero():
+    uniform = torch.full((1, 4, 5), 1 / 20)
+    s, s_norm = metrics.entropy(uniform)
+    assert math.isclose(s.item(), math.log(20), rel_tol=1e-6) and math.isclose(s_norm.item(), 1.0, rel_tol=1e-6)
+    one = torch.zeros(1, 4, 5)
+    one[0, 2, 3] = 1.0
+    assert metrics.entropy(one)[0].item() == 0.0
+
+
+def test_overlapping_boxes_give_a_known_collision():
+    size, mpp = 40, 0.5
+    # ego box 4 m x 2 m centred 5 m ahead, heading forward: rows 19.x..., in pixels 8 x 4
+    xy, heading = torch.tensor([[[5.0, 0.0]]]), torch.zeros(1, 1)
+    ego = metrics.box_masks(xy, heading, 4.0, 2.0, size, mpp, 0.8)
+    assert ego.sum() == 8 * 4
+    objects = torch.zeros(1, 1, size, size)
+    rows, cols = torch.nonzero(ego[0, 0], as_tuple=True)
+    objects[0, 0, rows.min() : rows.min() + 2, :] = 1.0  # the object covers the box's front two rows
+    col, rate = metrics.collision(ego, objects, mpp)
+    assert math.isclose(col.item(), 2 * 4 * mpp**2, rel_tol=1e-6) and bool(rate.item())
+    col, rate = metrics.collision(ego, torch.zeros_like(objects), mpp)
+    assert col.item() == 0 and not bool(rate.item())
+
+
+def test_box_mask_is_where_the_box_is():
+    m = metrics.box_masks(torch.tensor([[[0.0, 0.0]]]), torch.tensor([[math.pi / 2]]), 4.0, 2.0, 40, 0.5, 0.8)
+    rows, cols = torch.nonzero(m[0, 0], as_tuple=True)
+    assert (rows.max() - rows.min() + 1, cols.max() - cols.min() + 1) == (4, 8)  # turned 90 degrees: wide
+    assert math.isclose(rows.float().mean().item(), 40 * 0.8 - 0.5) and math.isclose(cols.float().mean().item(), 19.5)
+
+
+def test_cause_scores_on_hand_made_maps():
+    cause = torch.zeros(1, 4, 4)
+    cause[0, 0, :2] = 1.0  # 2 of 16 cells
+    on = torch.zeros(1, 4, 4)
+    on[0, 0, 0] = 1.0
+    s = metrics.cause_scores(on, cause)
+    assert math.isclose(s["cause_mass"].item(), 1.0) and math.isclose(s["cause_lift"].item(), 16 / 2)
+    assert s["cause_hit"].item() == 1.0
+    uniform = torch.full((1, 4, 4), 1 / 16)
+    assert math.isclose(metrics.cause_scores(uniform, cause)["cause_lift"].item(), 1.0, rel_tol=1e-6)
+    off = torch.zeros(1, 4, 4)
+    off[0, 3, 3] = 1.0
+    s = metrics.cause_scores(off, cause)
+    assert s["cause_hit"].item() == 0.0 and s["cause_mass"].item() == 0.0
+    assert math.isnan(metrics.cause_scores(off, torch.zeros(1, 4, 4))["cause_lift"].item())
+
+
+def test_constant_velocity_keeps_speed_and_heading():
+    past = torch.zeros(1, 5, 4)
+    past[0, -1, 3] = 10.0
+    cv = metrics.constant_velocity(past, 10, 0.2)
+    assert torch.allclose(cv[0, :, 0], torch.arange(1, 11) * 2.0) and (cv[0, :, 1] == 0).all()
+
+
+def test_offroad_flags_a_box_off_the_drivable_area():
+    ego = metrics.box_masks(torch.tensor([[[5.0, 0.0]]]), torch.zeros(1, 1), 4.0, 2.0, 40, 0.5, 0.8)
+    road = torch.ones(1, 40, 40)
+    assert not metrics.offroad(ego, road).item()
+    road[:, :, 21:] = 0.0  # the road ends just right of the box's centre line
+    assert metrics.offroad(ego, road).item()
