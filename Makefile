@@ -24,6 +24,7 @@ test: env
 
 bench: env
 	$(BIN)/python benchmarks/world_data.py
+	$(BIN)/python benchmarks/models.py
 
 clean:
 	rm -rf runs/cache runs/preview

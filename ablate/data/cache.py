@@ -48,6 +48,7 @@ class DataConfig:
     root: str = "runs/cache"
     workers: int = 0  # 0: every core
     past_dropout: float = 0.0  # ChauffeurNet drops the past-poses channel of a training sample with this probability
+    perturb_train: float = 0.0  # share of training samples with a perturbed start ("synthesizing the worst"); val/test never
     train: SplitConfig = field(default_factory=lambda: SplitConfig(0, 256))
     val: SplitConfig = field(default_factory=lambda: SplitConfig(1_000_000, 64))
     test: SplitConfig = field(default_factory=lambda: SplitConfig(2_000_000, 64))
@@ -66,8 +67,9 @@ class DataConfig:
             if ra.start < rb.stop and rb.start < ra.stop:
                 raise ValueError(f"data.{SPLITS[a]} seeds {ra.start}..{ra.stop - 1} overlap data.{SPLITS[b]} seeds "
                                  f"{rb.start}..{rb.stop - 1}; give the splits disjoint seed_start ranges")
-        if not 0.0 <= self.past_dropout <= 1.0:
-            raise ValueError(f"data.past_dropout must lie in [0, 1], got {self.past_dropout}")
+        for k in ("past_dropout", "perturb_train"):
+            if not 0.0 <= getattr(self, k) <= 1.0:
+                raise ValueError(f"data.{k} must lie in [0, 1], got {getattr(self, k)}")
         if self.workers < 0:
             raise ValueError(f"data.workers must be >= 0 (0 = every core), got {self.workers}")
 
@@ -260,5 +262,12 @@ def _finish(tmp: Path, key: str, split: SplitConfig, world: WorldConfig, raster:
     (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1))
 
 
+def split_world(world: WorldConfig, data: DataConfig, split: str) -> WorldConfig:
+    """The world a split is drawn from: perturbed starts only in training (ChauffeurNet), as data.perturb_train says."""
+    prob = data.perturb_train if split == "train" else 0.0
+    return dataclasses.replace(world, perturb=dataclasses.replace(world.perturb, prob=prob))
+
+
 def build_all(world: WorldConfig, raster: RasterConfig, data: DataConfig, splits=SPLITS, progress: bool = True) -> dict[str, Path]:
-    return {s: build(world, raster, getattr(data, s), Path(data.root) / "data", s, data.workers, progress) for s in splits}
+    return {s: build(split_world(world, data, s), raster, getattr(data, s), Path(data.root) / "data", s, data.workers,
+                     progress) for s in splits}

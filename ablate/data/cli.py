@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from ablate.data.cache import SPLITS, build, cache_key, check
+from ablate.data.cache import SPLITS, build, cache_key, check, split_world
 
 USAGE = """examples:
   ablate-data build                          # the smoke splits (conf/data/smoke.yaml)
@@ -41,16 +41,16 @@ def main(argv: list[str] | None = None) -> int:
         splits = [args.split] if args.split else (list(SPLITS) if args.command != "show" else ["train"])
         root = Path(cfg.data.root) / "data"
         for name in splits:
-            split = getattr(cfg.data, name)
+            split, world = getattr(cfg.data, name), split_world(cfg.world, cfg.data, name)
             if args.command == "verify":
-                folder = root / f"{name}-{cache_key(cfg.world, cfg.raster, split)}"
+                folder = root / f"{name}-{cache_key(world, cfg.raster, split)}"
                 why = check(folder, folder.name.split("-", 1)[1], full=True) if folder.exists() else "not built"
                 print(f"{name}: {folder} {'ok' if why is None else why}")
                 if why is not None:
                     return 1
                 continue
             t0 = time.perf_counter()
-            folder = build(cfg.world, cfg.raster, split, root, name, cfg.data.workers, progress=not args.quiet)
+            folder = build(world, cfg.raster, split, root, name, cfg.data.workers, progress=not args.quiet)
             print(f"{name}: {split.n} samples in {folder} ({time.perf_counter() - t0:.2f} s)")
             if args.command == "show":
                 from ablate.data.dataset import DrivingDataset

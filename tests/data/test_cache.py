@@ -139,3 +139,11 @@ def test_split_seed_ranges_must_be_disjoint():
         DataConfig(train=SplitConfig(0, 100), val=SplitConfig(50, 10))
     with pytest.raises(ValueError, match="data.test.n must be at least 1"):
         DataConfig(test=SplitConfig(2_000_000, 0))
+
+
+def test_perturbed_starts_only_in_training(world):
+    from ablate.data.cache import split_world
+
+    data = DataConfig(perturb_train=0.5)
+    assert split_world(world, data, "train").perturb.prob == 0.5
+    assert split_world(world, data, "val").perturb.prob == 0.0 and split_world(world, data, "test").perturb.prob == 0.0
