@@ -27,7 +27,20 @@ from ablate.raster import RasterConfig, Renderer, channel_names, target_names
 from ablate.raster.render import to_ego_frame
 from ablate.world import CAUSE_KINDS, KINDS, WorldConfig, generate
 
-DATA_VERSION = 1  # bump when what a seed renders to changes
+DATA_VERSION = 1  # bump when the cache's layout changes
+
+
+def _code_digest() -> str:
+    """A hash of the code that decides what a seed renders to (the world, the rasterizer, this module),
+    so that editing it invalidates old caches instead of silently serving stale samples."""
+    pkg = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted([*(pkg / "world").glob("*.py"), *(pkg / "raster").glob("*.py"), Path(__file__).resolve()]):
+        h.update(path.name.encode() + path.read_bytes())
+    return h.hexdigest()[:12]
+
+
+CODE_DIGEST = _code_digest()
 MAX_OBJECTS = 32  # objects_future keeps the nearest this many agents
 SPLITS = ("train", "val", "test")
 log = logging.getLogger("ablate.data")
@@ -92,7 +105,7 @@ def array_specs(world: WorldConfig, raster: RasterConfig) -> dict[str, tuple[tup
 
 def cache_key(world: WorldConfig, raster: RasterConfig, split: SplitConfig) -> str:
     blob = json.dumps({"world": dataclasses.asdict(world), "raster": dataclasses.asdict(raster),
-                       "seeds": [split.seed_start, split.n], "version": DATA_VERSION}, sort_keys=True)
+                       "seeds": [split.seed_start, split.n], "version": DATA_VERSION, "code": CODE_DIGEST}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -256,7 +269,7 @@ def _write(tmp: Path, world: WorldConfig, raster: RasterConfig, split: SplitConf
 
 def _finish(tmp: Path, key: str, split: SplitConfig, world: WorldConfig, raster: RasterConfig, seconds: float) -> None:
     files = {p.name: {"sha256": _sha256(p), "stat": _stat(p)} for p in sorted(tmp.iterdir())}
-    manifest = {"version": DATA_VERSION, "key": key, "n": split.n, "seed_start": split.seed_start,
+    manifest = {"version": DATA_VERSION, "code": CODE_DIGEST, "key": key, "n": split.n, "seed_start": split.seed_start,
                 "build_seconds": round(seconds, 2), "world": dataclasses.asdict(world),
                 "raster": dataclasses.asdict(raster), "files": files}
     (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1))
