@@ -1,4 +1,4 @@
-"""The dependency direction: world, raster and the metrics leaves import neither hydra nor mlflow."""
+"""The dependency direction: world and raster import neither torch, hydra nor mlflow; only tracking imports mlflow."""
 
 import ast
 from pathlib import Path
@@ -33,3 +33,9 @@ def test_leaves_import_no_orchestration(leaf):
 def test_world_does_not_import_raster():
     for path in (PKG / "world").rglob("*.py"):
         assert not any(m.startswith("ablate.raster") for m in imports(path)), path
+
+
+def test_only_tracking_imports_mlflow():
+    for path in PKG.rglob("*.py"):
+        if path.name != "tracking.py":
+            assert "mlflow" not in imports(path), path

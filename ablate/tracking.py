@@ -1,0 +1,168 @@
+"""MLflow tracking: the one module that imports mlflow (lazily: it costs over a second).
+
+- The default store is an absolute sqlite URI under the runs folder (MLflow 3 resolves a relative one
+  against the current directory, and refuses the plain file store).
+- `open_store` creates the database and the experiment once, in the launching process: parallel jobs
+  opening a fresh sqlite file would race through its migrations.
+- `job_run` is a `with` block: a job that raises ends FAILED with its traceback attached, and the next
+  job in the same process never inherits an active run.
+- Step metrics are buffered and sent with `log_batch` (one `log_metric` costs milliseconds on sqlite).
+- `finished_run` finds a FINISHED run with the same config hash, so a re-run sweep trains only what is missing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+import traceback
+import urllib.error
+import urllib.request
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+
+class TrackingError(RuntimeError):
+    """The tracking store cannot be used, phrased in one line with what to do."""
+
+
+@dataclass
+class TrackingConfig:
+    uri: str | None = None  # None: sqlite:///<runs>/mlflow.db ; or http(s)://host:port of a server
+    root: str = "runs"
+    experiment: str = "ablate"
+    timeout_s: float = 5.0  # a dead server fails fast instead of MLflow's minutes of retries
+    flush_every: int = 200  # buffered step metrics per log_batch
+
+
+def resolve_uri(cfg: TrackingConfig) -> str:
+    if cfg.uri:
+        return cfg.uri
+    root = Path(cfg.root).expanduser().absolute()
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        probe = root / f".write-test-{os.getpid()}"
+        probe.touch()
+        probe.unlink()
+    except OSError as err:
+        raise TrackingError(f"cannot write the tracking store under {root} ({err.strerror}); "
+                            "set tracking.root to a writable folder or tracking.uri to a server") from None
+    return f"sqlite:///{root / 'mlflow.db'}"
+
+
+def _bounded_http(cfg: TrackingConfig) -> None:
+    """Short, bounded retries for every MLflow HTTP call of this process."""
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "1")
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR", "0")
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_TIMEOUT", str(int(max(1, cfg.timeout_s))))
+
+
+def check_reachable(uri: str, timeout_s: float) -> None:
+    if not uri.startswith(("http://", "https://")):
+        return
+    try:
+        with urllib.request.urlopen(uri.rstrip("/") + "/health", timeout=timeout_s) as r:
+            if r.status != 200:
+                raise TrackingError(f"tracking server {uri} answered {r.status} on /health; check tracking.uri")
+    except (urllib.error.URLError, OSError, ValueError) as err:
+        reason = getattr(err, "reason", err)
+        raise TrackingError(f"tracking server {uri} is unreachable ({reason}); start it or fix tracking.uri") from None
+
+
+@dataclass
+class Store:
+    client: Any  # mlflow.MlflowClient
+    uri: str
+    experiment_id: str
+
+
+def open_store(cfg: TrackingConfig) -> Store:
+    """Create (or open) the store and the experiment. Call once, before parallel jobs start."""
+    uri = resolve_uri(cfg)
+    _bounded_http(cfg)
+    check_reachable(uri, cfg.timeout_s)
+    from mlflow import MlflowClient
+
+    client = MlflowClient(tracking_uri=uri)
+    try:
+        exp = client.get_experiment_by_name(cfg.experiment)
+        exp_id = exp.experiment_id if exp is not None else client.create_experiment(cfg.experiment)
+    except Exception as err:  # MLflow raises many kinds; the message is what the user needs
+        first = str(err).strip().splitlines()[0] if str(err).strip() else err.__class__.__name__
+        raise TrackingError(f"cannot open the tracking store {uri}: {first}") from None
+    return Store(client, uri, exp_id)
+
+
+def start_parent(store: Store, name: str, tags: dict[str, str]) -> str:
+    run = store.client.create_run(store.experiment_id, run_name=name, tags={**tags, "ablate.role": "sweep"})
+    return run.info.run_id
+
+
+def end_run(store: Store, run_id: str, status: str = "FINISHED") -> None:
+    store.client.set_terminated(run_id, status=status)
+
+
+def finished_run(store: Store, config_hash: str) -> str | None:
+    """The id of a FINISHED run with this config hash, if any."""
+    runs = store.client.search_runs([store.experiment_id],
+                                    filter_string=f"tags.`ablate.config_hash` = '{config_hash}' and attributes.status = 'FINISHED'",
+                                    max_results=1)
+    return runs[0].info.run_id if runs else None
+
+
+class RunTracker:
+    """The engine's Tracker: buffers step metrics and sends them in batches."""
+
+    def __init__(self, store: Store, run_id: str, flush_every: int) -> None:
+        self.store, self.run_id, self.flush_every = store, run_id, flush_every
+        self._buffer: list = []
+
+    def log_metrics(self, values: dict[str, float], step: int) -> None:
+        from mlflow.entities import Metric
+
+        now = int(time.time() * 1000)
+        for k, v in values.items():
+            self._buffer.append(Metric(k.replace("/", "."), float(v), now, int(step)))
+        if len(self._buffer) >= self.flush_every:
+            self.flush()
+
+    def flush(self) -> None:
+        for i in range(0, len(self._buffer), 1000):  # MLflow's per-request limit
+            self.store.client.log_batch(self.run_id, metrics=self._buffer[i : i + 1000])
+        self._buffer = []
+
+    def log_params(self, params: dict[str, Any]) -> None:
+        from mlflow.entities import Param
+
+        items = [Param(k, str(v)[:6000]) for k, v in params.items()]
+        for i in range(0, len(items), 100):
+            self.store.client.log_batch(self.run_id, params=items[i : i + 100])
+
+    def log_artifact(self, path: Path | str, folder: str | None = None) -> None:
+        self.store.client.log_artifact(self.run_id, str(path), folder)
+
+    def log_text(self, text: str, name: str) -> None:
+        self.store.client.log_text(self.run_id, text, name)
+
+
+@contextlib.contextmanager
+def job_run(store: Store, name: str, tags: dict[str, str], parent_id: str | None = None,
+            flush_every: int = 200) -> Iterator[RunTracker]:
+    """A run that always ends: FINISHED, or FAILED with the traceback attached (and re-raised)."""
+    if parent_id:
+        tags = {**tags, "mlflow.parentRunId": parent_id}
+    run = store.client.create_run(store.experiment_id, run_name=name, tags=tags)
+    tracker = RunTracker(store, run.info.run_id, flush_every)
+    try:
+        yield tracker
+        tracker.flush()
+    except BaseException as err:
+        with contextlib.suppress(Exception):
+            tracker.flush()
+        with contextlib.suppress(Exception):
+            tracker.log_text("".join(traceback.format_exception(err)), "traceback.txt")
+            store.client.set_tag(run.info.run_id, "ablate.error", f"{err.__class__.__name__}: {err}"[:5000])
+        end_run(store, run.info.run_id, "KILLED" if isinstance(err, KeyboardInterrupt) else "FAILED")
+        raise
+    end_run(store, run.info.run_id, "FINISHED")

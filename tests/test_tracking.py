@@ -1,0 +1,68 @@
+"""MLflow tracking on a real embedded sqlite store: parents and children, batches, failures, skip-finished."""
+
+import subprocess
+import sys
+
+import pytest
+
+from ablate.tracking import (TrackingConfig, TrackingError, end_run, finished_run, job_run, open_store, resolve_uri,
+                             start_parent)
+
+
+@pytest.fixture
+def store(tmp_path):
+    return open_store(TrackingConfig(root=str(tmp_path / "runs"), experiment="test"))
+
+
+def test_default_uri_is_absolute_sqlite_under_the_root(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    uri = resolve_uri(TrackingConfig(root="runs"))
+    assert uri == f"sqlite:///{tmp_path / 'runs' / 'mlflow.db'}"
+
+
+def test_parent_with_children_batches_and_params(store):
+    parent = start_parent(store, "sweep", {"ablate.sweep": "x"})
+    for k in range(2):
+        with job_run(store, f"job{k}", {"ablate.variant": "AB"[k], "ablate.config_hash": f"h{k}"}, parent, flush_every=7) as run:
+            run.log_params({"model.attention": "mlp", "trainer.steps": 3})
+            for step in range(1, 21):
+                run.log_metrics({"train/loss": 1.0 / step, "train/lr": 0.1}, step)
+            run.log_metrics({"test/ade": 0.5 + k}, 20)
+    end_run(store, parent)
+    children = store.client.search_runs([store.experiment_id], f"tags.mlflow.parentRunId = '{parent}'")
+    assert sorted(r.data.tags["ablate.variant"] for r in children) == ["A", "B"]
+    assert all(r.info.status == "FINISHED" for r in children)
+    for r in children:
+        hist = store.client.get_metric_history(r.info.run_id, "train.loss")
+        assert [m.step for m in sorted(hist, key=lambda m: m.step)] == list(range(1, 21))
+        assert r.data.params["trainer.steps"] == "3"
+    assert finished_run(store, "h1") is not None and finished_run(store, "nope") is None
+
+
+def test_a_failing_job_ends_failed_with_its_traceback(store, tmp_path):
+    with pytest.raises(ZeroDivisionError):
+        with job_run(store, "bad", {"ablate.config_hash": "bad"}) as run:
+            run.log_metrics({"train/loss": 1.0}, 1)
+            1 / 0
+    with job_run(store, "good", {"ablate.config_hash": "good"}) as run:  # no stale active run leaks in
+        run.log_metrics({"train/loss": 2.0}, 1)
+    runs = {r.info.run_name: r for r in store.client.search_runs([store.experiment_id])}
+    assert runs["bad"].info.status == "FAILED" and runs["good"].info.status == "FINISHED"
+    assert "ZeroDivisionError" in runs["bad"].data.tags["ablate.error"]
+    path = store.client.download_artifacts(runs["bad"].info.run_id, "traceback.txt", str(tmp_path))
+    assert "1 / 0" in open(path).read()
+    assert finished_run(store, "bad") is None  # a failed run is retrained
+    assert store.client.get_metric_history(runs["bad"].info.run_id, "train.loss")[0].value == 1.0  # nothing lost
+
+
+def test_a_dead_server_fails_fast_with_one_line():
+    code = ("from ablate.tracking import TrackingConfig, open_store\n"
+            "open_store(TrackingConfig(uri='http://127.0.0.1:9', timeout_s=2))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.returncode != 0
+    assert "tracking server http://127.0.0.1:9 is unreachable" in res.stderr and "fix tracking.uri" in res.stderr
+
+
+def test_an_unwritable_root_is_refused():
+    with pytest.raises(TrackingError, match="cannot write the tracking store under /proc/ablate-runs"):
+        resolve_uri(TrackingConfig(root="/proc/ablate-runs"))
