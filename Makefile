@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: env smoke test bench clean
+.PHONY: env smoke ui test bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -14,10 +14,14 @@ $(STAMP): pyproject.toml
 
 env: $(STAMP)
 
-# The main job: build the smoke dataset (train/val/test caches under runs/cache) and write its preview.
+# The main job: the smoke sweep of A-F on the embedded MLflow store under runs/, then its table.
 smoke: env
-	$(BIN)/ablate-data build data=smoke
+	$(BIN)/ablate-train experiment=smoke
 	$(BIN)/ablate-data show data=smoke --n 6 --out runs/preview/smoke.png
+
+# The MLflow UI over that store, on 127.0.0.1 only.
+ui: env
+	$(BIN)/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/runs/mlflow.db --host 127.0.0.1 --port 5000
 
 test: env
 	$(BIN)/python -m pytest -q
@@ -27,4 +31,4 @@ bench: env
 	$(BIN)/python benchmarks/models.py
 
 clean:
-	rm -rf runs/cache runs/preview
+	rm -rf runs/cache runs/preview runs/sweeps runs/hydra runs/reports

@@ -14,7 +14,11 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
 
 from ablate.data.cache import DataConfig
+from ablate.engine import OptimConfig, TrainerConfig
+from ablate.losses import LossWeights
+from ablate.models.config import ModelConfig
 from ablate.raster import RasterConfig
+from ablate.tracking import TrackingConfig
 from ablate.world import WorldConfig
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
@@ -25,9 +29,19 @@ class AppConfig:
     world: WorldConfig = field(default_factory=WorldConfig)
     raster: RasterConfig = field(default_factory=RasterConfig)
     data: DataConfig = field(default_factory=DataConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    loss: LossWeights = field(default_factory=LossWeights)
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    trainer: TrainerConfig = field(default_factory=TrainerConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    seed: int = 0
+    force: bool = False
 
     def __post_init__(self) -> None:
         self.raster.check_horizon(self.world.speed_limit_mps[1], self.world.horizon_s)
+        from ablate.models.build import check_compatible
+
+        check_compatible(self.model, self.raster)
 
 
 ConfigStore.instance().store(name="ablate_schema", node=AppConfig)

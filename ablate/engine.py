@@ -40,25 +40,35 @@ class NonFiniteLoss(FloatingPointError):
 class TrainerConfig:
     steps: int = 300
     batch_size: int = 16
-    lr: float = 1e-3
-    lr_decay: float = 0.5  # the learning rate is multiplied by this every lr_decay_steps (exponentially)
-    lr_decay_steps: int = 1000
     eval_every: int = 100
     threads: int = 2
     seed: int = 0
     # channels_last aborted or segfaulted the backward pass of torch 2.13.0's CPU build in 7 of 8 tries;
     # an option for GPUs, off by default
     channels_last: bool = False
+
+    def __post_init__(self) -> None:
+        for k in ("steps", "batch_size", "eval_every", "threads"):
+            if getattr(self, k) < 1:
+                raise ValueError(f"trainer.{k} must be >= 1, got {getattr(self, k)}")
+
+
+@dataclass
+class OptimConfig:
+    """Adam with an exponentially decaying learning rate (the paper's training)."""
+
+    lr: float = 1e-3
+    lr_decay: float = 0.5  # the learning rate is multiplied by this every lr_decay_steps (exponentially)
+    lr_decay_steps: int = 1000
     grad_clip: float = 10.0
 
     def __post_init__(self) -> None:
-        for k in ("steps", "batch_size", "lr_decay_steps", "eval_every", "threads"):
-            if getattr(self, k) < 1:
-                raise ValueError(f"trainer.{k} must be >= 1, got {getattr(self, k)}")
         if not (self.lr > 0 and math.isfinite(self.lr)):
-            raise ValueError(f"trainer.lr must be a positive number, got {self.lr}")
+            raise ValueError(f"optim.lr must be a positive number, got {self.lr}")
         if not 0 < self.lr_decay <= 1:
-            raise ValueError(f"trainer.lr_decay must lie in (0, 1], got {self.lr_decay}")
+            raise ValueError(f"optim.lr_decay must lie in (0, 1], got {self.lr_decay}")
+        if self.lr_decay_steps < 1 or self.grad_clip <= 0:
+            raise ValueError("optim.lr_decay_steps must be >= 1 and optim.grad_clip > 0")
 
 
 def seed_everything(seed: int, threads: int) -> torch.Generator:
@@ -149,19 +159,20 @@ def _batches(ds, batch_size: int, gen: torch.Generator) -> Iterator[dict[str, to
         epoch += 1
 
 
-def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, weights: LossWeights, tracker: Tracker,
-        dt: float, checkpoint: Path | None = None) -> dict[str, float]:
-    """Adam with exponential learning-rate decay; periodic validation; a final test; a checkpoint."""
+def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: OptimConfig, weights: LossWeights,
+        tracker: Tracker, dt: float, checkpoint: Path | None = None) -> dict[str, float]:
+    """Adam with exponential learning-rate decay; periodic validation; a final test; a checkpoint.
+    Seed the model's construction too (`seed_everything` before `build_model`) for a repeatable run."""
     gen = seed_everything(cfg.seed, cfg.threads)
     if cfg.channels_last:
         model = model.to(memory_format=torch.channels_last)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=cfg.lr_decay ** (1.0 / cfg.lr_decay_steps))
+    opt = torch.optim.Adam(model.parameters(), lr=optim.lr)
+    sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=optim.lr_decay ** (1.0 / optim.lr_decay_steps))
     evaluate_on = lambda ds: evaluate(model, torch.utils.data.DataLoader(ds, batch_size=cfg.batch_size), weights, dt,
                                       cfg.channels_last)
     batches = _batches(train_ds, cfg.batch_size, gen)
     for step in range(1, cfg.steps + 1):
-        values = train_step(model, next(batches), opt, weights, step, cfg.grad_clip, cfg.channels_last)
+        values = train_step(model, next(batches), opt, weights, step, optim.grad_clip, cfg.channels_last)
         sched.step()
         tracker.log_metrics({**{f"train/{k}": v for k, v in values.items()}, "train/lr": sched.get_last_lr()[0]}, step)
         if step % cfg.eval_every == 0 or step == cfg.steps:

@@ -87,7 +87,11 @@ def open_store(cfg: TrackingConfig) -> Store:
     client = MlflowClient(tracking_uri=uri)
     try:
         exp = client.get_experiment_by_name(cfg.experiment)
-        exp_id = exp.experiment_id if exp is not None else client.create_experiment(cfg.experiment)
+        if exp is not None:
+            exp_id = exp.experiment_id
+        else:  # artifacts beside the database, not in ./mlruns of whatever folder this runs from
+            where = None if cfg.uri else (Path(cfg.root).expanduser().absolute() / "artifacts").as_uri()
+            exp_id = client.create_experiment(cfg.experiment, artifact_location=where)
     except Exception as err:  # MLflow raises many kinds; the message is what the user needs
         first = str(err).strip().splitlines()[0] if str(err).strip() else err.__class__.__name__
         raise TrackingError(f"cannot open the tracking store {uri}: {first}") from None

@@ -1,7 +1,34 @@
-# The root config. Pick a preset per group (`raster=paper`) or override any key (`world.dt_s=0.1`).
+# The root config. Pick a preset per group (`raster=paper`, `variant=F`, `model/attention=local`) or
+# override any key (`world.dt_s=0.1`); `experiment=smoke` runs a named sweep.
 defaults:
   - ablate_schema
   - world: default
   - raster: cpu
   - data: smoke
+  - model/feature_net: cpu
+  - model/attention: none
+  - model/bottleneck: none
+  - model/posenc: none
+  - model/perception: none
+  - loss: default
+  - optim: adam
+  - trainer: cpu
+  - tracking: local
+  - variant: A
+  - experiment: null
   - _self_
+
+seed: 0
+force: false  # retrain even if a FINISHED run with the same config exists
+
+hydra:
+  run:
+    dir: runs/hydra/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: runs/sweeps/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false
+  callbacks:
+    sweep:
+      _target_: ablate.sweep.callbacks.SweepCallback

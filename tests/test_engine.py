@@ -7,7 +7,7 @@ import torch
 
 from ablate.data import SplitConfig, build
 from ablate.data.dataset import DrivingDataset
-from ablate.engine import (MemoryTracker, NonFiniteLoss, TrainerConfig, evaluate, fit, load_checkpoint, save_checkpoint,
+from ablate.engine import (MemoryTracker, NonFiniteLoss, OptimConfig, TrainerConfig, evaluate, fit, load_checkpoint, save_checkpoint,
                            seed_everything, train_step)
 from ablate.losses import LossWeights
 from ablate.models import FEATURE_NETS, ModelConfig, build_model, variant
@@ -73,14 +73,15 @@ def test_fit_logs_validation_and_test_and_saves_a_loadable_checkpoint(data, tmp_
     m = _model("F")
     tracker = MemoryTracker()
     cfg = TrainerConfig(steps=4, batch_size=4, eval_every=2)
-    final = fit(m, data["train"], data["val"], data["test"], cfg, LossWeights(), tracker, 0.2, tmp_path / "model.pt")
+    final = fit(m, data["train"], data["val"], data["test"], cfg, OptimConfig(), LossWeights(), tracker, 0.2,
+                tmp_path / "model.pt")
     steps_with_val = [s for s, v in tracker.history if "val/ade" in v]
     assert steps_with_val == [2, 4]
     for key in ("test/ade", "test/fde", "test/cv_ade", "test/collision_m2", "test/collision_rate", "test/offroad_rate",
                 "test/entropy", "test/entropy_norm", "test/cause_mass", "test/cause_lift", "test/loss_waypoint"):
         assert key in final and math.isfinite(final[key]), key
     lrs = [v["train/lr"] for _, v in tracker.history if "train/lr" in v]
-    assert lrs == sorted(lrs, reverse=True) and lrs[0] < cfg.lr  # exponential decay
+    assert lrs == sorted(lrs, reverse=True) and lrs[0] < OptimConfig().lr  # exponential decay
     fresh = _model("F")
     load_checkpoint(fresh, tmp_path / "model.pt")
     for (k, a), b in zip(m.state_dict().items(), fresh.state_dict().values()):
@@ -101,12 +102,13 @@ def test_checkpoint_write_is_atomic(tmp_path, monkeypatch):
     load_checkpoint(_model("A"), tmp_path / "ok.pt")  # the old checkpoint is intact
 
 
-@pytest.mark.parametrize("kw, message", [({"steps": -1}, "trainer.steps must be >= 1"),
-                                         ({"lr": 0.0}, "trainer.lr must be a positive number"),
-                                         ({"lr_decay": 1.5}, "trainer.lr_decay must lie in")])
-def test_bad_trainer_config(kw, message):
-    with pytest.raises(ValueError, match=message):
-        TrainerConfig(**kw)
+def test_bad_trainer_and_optim_config():
+    with pytest.raises(ValueError, match="trainer.steps must be >= 1"):
+        TrainerConfig(steps=-1)
+    with pytest.raises(ValueError, match="optim.lr must be a positive number"):
+        OptimConfig(lr=0.0)
+    with pytest.raises(ValueError, match="optim.lr_decay must lie in"):
+        OptimConfig(lr_decay=1.5)
 
 
 def test_bad_loss_weight():

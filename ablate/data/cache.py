@@ -9,6 +9,7 @@ longer match their manifest is reported in one line and rebuilt.
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import hashlib
 import json
 import logging
@@ -208,12 +209,18 @@ def build(world: WorldConfig, raster: RasterConfig, split: SplitConfig, root: Pa
     root = Path(root).absolute()
     key = cache_key(world, raster, split)
     final = root / f"{name}-{key}"
-    why = check(final, key) if final.exists() else "missing"
-    if why is None:
+    if final.exists() and check(final, key) is None:
         return final
-    if final.exists():
-        log.warning("dataset cache %s is damaged (%s); rebuilding it", final, why)
-        shutil.rmtree(final)
+    _writable(root)
+    fd = os.open(root, os.O_RDONLY)  # lock the cache folder itself: no lock files left behind
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)  # parallel jobs wanting a cache: one builds, the others wait and then hit
+        return _build_locked(world, raster, split, root, name, key, final, workers, progress)
+    finally:
+        os.close(fd)
+
+
+def _writable(root: Path) -> None:
     try:
         root.mkdir(parents=True, exist_ok=True)
         probe = root / f".write-test-{os.getpid()}"
@@ -221,6 +228,16 @@ def build(world: WorldConfig, raster: RasterConfig, split: SplitConfig, root: Pa
         probe.unlink()
     except OSError as err:
         raise OSError(f"cannot write the dataset cache under {root} ({err.strerror}); set data.root to a writable folder") from None
+
+
+def _build_locked(world: WorldConfig, raster: RasterConfig, split: SplitConfig, root: Path, name: str, key: str,
+                  final: Path, workers: int, progress: bool) -> Path:
+    why = check(final, key) if final.exists() else "missing"
+    if why is None:
+        return final
+    if final.exists():
+        log.warning("dataset cache %s is damaged (%s); rebuilding it", final, why)
+        shutil.rmtree(final)
     _clean_stale(root, f"{name}-{key}")
     tmp = root / f".{name}-{key}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     t0 = time.perf_counter()
@@ -281,6 +298,8 @@ def split_world(world: WorldConfig, data: DataConfig, split: str) -> WorldConfig
     return dataclasses.replace(world, perturb=dataclasses.replace(world.perturb, prob=prob))
 
 
-def build_all(world: WorldConfig, raster: RasterConfig, data: DataConfig, splits=SPLITS, progress: bool = True) -> dict[str, Path]:
-    return {s: build(split_world(world, data, s), raster, getattr(data, s), Path(data.root) / "data", s, data.workers,
-                     progress) for s in splits}
+def build_all(world: WorldConfig, raster: RasterConfig, data: DataConfig, splits=SPLITS, progress: bool = True,
+              workers: int | None = None) -> dict[str, Path]:
+    w = data.workers if workers is None else workers
+    return {s: build(split_world(world, data, s), raster, getattr(data, s), Path(data.root) / "data", s, w, progress)
+            for s in splits}

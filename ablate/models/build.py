@@ -17,12 +17,12 @@ def _group(raster: RasterConfig, name: str, past: int) -> list[int]:
     return raster.indices(name, past)
 
 
-def build_model(model: ModelConfig, raster: RasterConfig, world: WorldConfig) -> Driver:
+def check_compatible(model: ModelConfig, raster: RasterConfig, past: int = 5) -> dict[str, list[int]]:
+    """The channel indices each branch reads; raises if the raster cannot give what the model needs."""
     fn = model.feature_net
     if raster.size_px % fn.stride:
         raise ValueError(f"model.feature_net.stride {fn.stride} does not divide raster.size_px {raster.size_px}; "
                          f"choose a stride among {[s for s in (1, 2, 4, 8, 16, 32) if raster.size_px % s == 0]}")
-    past = world.past_frames
     channels = {"bottleneck": _group(raster, model.bottleneck_input, past)}
     if model.bottleneck != "none":
         channels["dense"] = _group(raster, model.dense_input, past)
@@ -31,5 +31,11 @@ def build_model(model: ModelConfig, raster: RasterConfig, world: WorldConfig) ->
             raise ValueError(f"model.perception=rnn needs its object channels: define raster.groups.{model.object_input} "
                              "(e.g. [objects]) or set model.perception=none")
         channels["objects"] = _group(raster, model.object_input, past)
+    return channels
+
+
+def build_model(model: ModelConfig, raster: RasterConfig, world: WorldConfig) -> Driver:
+    fn = model.feature_net
+    channels = check_compatible(model, raster, world.past_frames)
     grid = Grid(raster.size_px, raster.m_per_px, raster.ego_ahead_frac, fn.stride)
     return Driver(model, channels, grid, world.future_steps)

@@ -1,0 +1,1 @@
+"""Sweeps: run identity, Hydra callbacks, the comparison report."""

@@ -1,0 +1,61 @@
+"""Hydra callbacks: the sweep's store, experiment and parent run exist before any job starts; the report
+is written when the sweep ends (jobs record their own failures and return, so the end is always reached)."""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+from typing import Any
+
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, OmegaConf
+
+from ablate.sweep.identity import PARENT_ENV, git_commit
+
+log = logging.getLogger("ablate.sweep")
+
+
+def _tracking(config: DictConfig):
+    from ablate.tracking import TrackingConfig
+
+    return TrackingConfig(**OmegaConf.to_container(config.tracking, resolve=True))
+
+
+class SweepCallback(Callback):
+    """Hydra turns a callback's exception into a warning; `ablate-train` checks the store before Hydra starts."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        from ablate import tracking
+
+        store = tracking.open_store(_tracking(config))  # creates the sqlite file once, before parallel jobs
+        sweep_dir = Path(config.hydra.sweep.dir)
+        overrides = " ".join(config.hydra.overrides.task)
+        parent = tracking.start_parent(store, sweep_dir.name, {"ablate.sweep_dir": str(sweep_dir.absolute()),
+                                                                "ablate.overrides": overrides[:5000],
+                                                                "ablate.git_commit": git_commit()})
+        os.environ[PARENT_ENV] = parent  # inherited by the jobs, in this process or the launcher's workers
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        (sweep_dir / "parent_run_id").write_text(parent + "\n")
+        log.info("sweep parent run %s in %s", parent, store.uri)
+        try:  # the data every job shares, built once here on every core (jobs that sweep the data build their own)
+            from ablate.config import to_object
+            from ablate.data import build_all
+
+            job = OmegaConf.masked_copy(config, [k for k in config.keys() if k != "hydra"])
+            app = to_object(job)
+            build_all(app.world, app.raster, app.data, progress=True)
+        except Exception as err:  # a bad base config: each job reports it and fails on its own
+            log.warning("could not build the sweep's data up front: %s", err)
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        from ablate import tracking
+        from ablate.sweep.report import write_report
+
+        parent = os.environ.get(PARENT_ENV)
+        if not parent:
+            return
+        store = tracking.open_store(_tracking(config))
+        rep = write_report(store, parent, Path(config.tracking.root) / "reports")
+        print(rep.markdown)
+        tracking.end_run(store, parent, "FAILED" if rep.failed else "FINISHED")

@@ -1,0 +1,122 @@
+"""`ablate-train`: the Hydra app. One job = build the data, build the model, fit, log to MLflow.
+
+    ablate-train variant=F seed=1                 # one run, its own top-level MLflow run
+    ablate-train -m variant=A,B,C,D,E,F seed=0,1  # a sweep: one parent run, one child per job
+    ablate-train experiment=smoke                 # a named sweep (conf/experiment/)
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from omegaconf import DictConfig, OmegaConf
+
+from ablate.config import CONF_DIR, ConfigError, load, to_object
+from ablate.sweep.identity import PARENT_ENV, config_hash, flatten, git_commit
+
+log = logging.getLogger("ablate.train")
+COMPONENTS = ("variant", "model/attention", "model/bottleneck", "model/posenc", "model/perception", "model/feature_net",
+              "raster", "world", "data", "trainer", "loss", "optim", "experiment")
+
+
+def run_job(cfg: DictConfig) -> dict[str, float] | None:
+    """Train one configuration; None when skipped (a FINISHED run with the same config exists)."""
+    from ablate import tracking
+    from ablate.data import build_all
+    from ablate.data.dataset import DrivingDataset
+    from ablate.engine import fit, seed_everything
+    from ablate.models import build_model
+
+    app = to_object(cfg)
+    hc = HydraConfig.get()
+    choices = {k: str(v) for k, v in hc.runtime.choices.items() if k in COMPONENTS}
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    chash = config_hash(resolved)
+    store = tracking.open_store(app.tracking)
+    parent = os.environ.get(PARENT_ENV) if hc.mode == RunMode.MULTIRUN else None
+    if not app.force and (done := tracking.finished_run(store, chash)):
+        log.info("skip %s seed %s: run %s with the same config (hash %s) is FINISHED; force=true retrains",
+                 choices.get("variant"), app.seed, done, chash)
+        return None
+    tags = {"ablate.variant": choices.get("variant", "custom"), "ablate.seed": str(app.seed), "ablate.config_hash": chash,
+            "ablate.git_commit": git_commit(), **{f"ablate.choice.{k}": v for k, v in choices.items()}}
+    name = f"{choices.get('variant', 'custom')}-seed{app.seed}"
+    out_dir = Path(hc.runtime.output_dir)
+    with tracking.job_run(store, name, tags, parent, app.tracking.flush_every) as run:
+        run.log_params(flatten(resolved))
+        run.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
+        # a sweep's launcher built the base config's data already; a job's own processes would nest pools
+        paths = build_all(app.world, app.raster, app.data, progress=False,
+                          workers=1 if hc.mode == RunMode.MULTIRUN else None)
+        ds = {s: DrivingDataset(p, app.data.past_dropout if s == "train" else 0.0, app.seed) for s, p in paths.items()}
+        seed_everything(app.seed, app.trainer.threads)
+        model = build_model(app.model, app.raster, app.world)
+        run.log_params({"model.parameters": sum(p.numel() for p in model.parameters())})
+        ckpt = out_dir / "model.pt"
+        final = fit(model, ds["train"], ds["val"], ds["test"], replace(app.trainer, seed=app.seed), app.optim, app.loss,
+                    run, app.world.dt_s, ckpt)
+        run.log_artifact(ckpt, "checkpoint")
+    return final
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
+def _app(cfg: DictConfig) -> None:
+    from ablate.engine import NonFiniteLoss
+    from ablate.tracking import TrackingError
+
+    try:
+        run_job(cfg)
+    except (ConfigError, TrackingError, NonFiniteLoss, OSError) as err:
+        if HydraConfig.get().mode == RunMode.MULTIRUN:
+            # the run is FAILED with its traceback; the sweep goes on and its report lists the failure
+            log.error("job %s failed: %s", HydraConfig.get().job.num, err)
+            return
+        print(f"ablate-train: error: {err}", file=sys.stderr)
+        sys.exit(2)
+    except Exception as err:
+        if HydraConfig.get().mode == RunMode.MULTIRUN:
+            log.exception("job %s failed: %s", HydraConfig.get().job.num, err)
+            return
+        raise
+
+
+def _overrides(argv: list[str]) -> list[str]:
+    """The config overrides among Hydra's arguments (not flags, not hydra/ settings)."""
+    return [a for a in argv if not a.startswith("-") and "=" in a and not a.lstrip("+~").startswith("hydra")]
+
+
+def preflight(argv: list[str]) -> None:
+    """Before Hydra starts: the configuration (every value of a swept key) validates, and the tracking
+    store opens (a dead server or an unwritable folder fails here, in one line, not in every job)."""
+    from ablate.tracking import TrackingError, open_store
+
+    base = [o for o in _overrides(argv) if "," not in o]
+    swept = [o for o in _overrides(argv) if "," in o]
+    try:
+        app = load(base)
+        for o in swept:
+            key, values = o.split("=", 1)
+            for v in values.split(","):
+                load(base + [f"{key}={v}"])
+        open_store(app.tracking)
+    except (ConfigError, TrackingError) as err:
+        print(f"ablate-train: error: {err}", file=sys.stderr)
+        sys.exit(2)
+
+
+def main() -> None:
+    argv = sys.argv[1:]
+    if not any(a in ("--help", "-h", "--cfg", "-c", "--info", "--hydra-help") for a in argv):
+        preflight(argv)
+    _app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,2 @@
+# @package _global_
+# A: ChauffeurNet, the baseline every other variant differs from

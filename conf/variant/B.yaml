@@ -1,0 +1,4 @@
+# @package _global_
+# B: + visual attention
+defaults:
+  - override /model/attention: mlp
