@@ -107,12 +107,27 @@ def end_run(store: Store, run_id: str, status: str = "FINISHED") -> None:
     store.client.set_terminated(run_id, status=status)
 
 
+def reuse_run(store: Store, source_id: str, name: str, tags: dict[str, str], parent_id: str) -> str:
+    """A FINISHED child of `parent_id` carrying the final metrics of an earlier run (a skipped job)."""
+    from mlflow.entities import Metric
+
+    src = store.client.get_run(source_id)
+    run = store.client.create_run(store.experiment_id, run_name=name, tags={**tags, "mlflow.parentRunId": parent_id})
+    now = int(time.time() * 1000)
+    metrics = [Metric(k, v, now, 0) for k, v in src.data.metrics.items()]
+    for i in range(0, len(metrics), 1000):
+        store.client.log_batch(run.info.run_id, metrics=metrics[i : i + 1000])
+    end_run(store, run.info.run_id, "FINISHED")
+    return run.info.run_id
+
+
 def finished_run(store: Store, config_hash: str) -> str | None:
-    """The id of a FINISHED run with this config hash, if any."""
+    """The id of a FINISHED run with this config hash that was trained, not reused."""
     runs = store.client.search_runs([store.experiment_id],
                                     filter_string=f"tags.`ablate.config_hash` = '{config_hash}' and attributes.status = 'FINISHED'",
-                                    max_results=1)
-    return runs[0].info.run_id if runs else None
+                                    max_results=50)
+    trained = [r for r in runs if "ablate.reused_run" not in r.data.tags]
+    return trained[0].info.run_id if trained else None
 
 
 class RunTracker:

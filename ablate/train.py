@@ -41,13 +41,15 @@ def run_job(cfg: DictConfig) -> dict[str, float] | None:
     chash = config_hash(resolved)
     store = tracking.open_store(app.tracking)
     parent = os.environ.get(PARENT_ENV) if hc.mode == RunMode.MULTIRUN else None
-    if not app.force and (done := tracking.finished_run(store, chash)):
-        log.info("skip %s seed %s: run %s with the same config (hash %s) is FINISHED; force=true retrains",
-                 choices.get("variant"), app.seed, done, chash)
-        return None
     tags = {"ablate.variant": choices.get("variant", "custom"), "ablate.seed": str(app.seed), "ablate.config_hash": chash,
             "ablate.git_commit": git_commit(), **{f"ablate.choice.{k}": v for k, v in choices.items()}}
     name = f"{choices.get('variant', 'custom')}-seed{app.seed}"
+    if not app.force and (done := tracking.finished_run(store, chash)):
+        log.info("skip %s seed %s: run %s with the same config (hash %s) is FINISHED; force=true retrains",
+                 choices.get("variant"), app.seed, done, chash)
+        if parent:  # this sweep's report still shows the job: a child that points at the run it reuses
+            tracking.reuse_run(store, done, name, {**tags, "ablate.reused_run": done}, parent)
+        return None
     out_dir = Path(hc.runtime.output_dir)
     with tracking.job_run(store, name, tags, parent, app.tracking.flush_every) as run:
         run.log_params(flatten(resolved))

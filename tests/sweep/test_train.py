@@ -1,0 +1,151 @@
+"""ablate-train end to end on a real embedded MLflow store: configs, bad input, sweeps, skip, force, failure, report."""
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ablate.config import ConfigError, load
+from ablate.models import VARIANTS, variant
+from ablate.sweep.report import collect
+from ablate.tracking import TrackingConfig, open_store
+
+TINY = ["trainer=smoke", "trainer.steps=3", "trainer.eval_every=3", "trainer.batch_size=4", "model/feature_net=debug",
+        "data.train.n=8", "data.val.n=4", "data.test.n=4", "data.workers=1"]
+
+
+def train(tmp: Path, *args: str, sweep: str = "s"):
+    flags = [a for a in args if a.startswith("-")]
+    args = tuple(a for a in args if not a.startswith("-"))
+    cmd = [sys.executable, "-m", "ablate.train", *flags, f"data.root={tmp}/cache", f"tracking.root={tmp}/runs",
+           f"hydra.sweep.dir={tmp}/sweeps/{sweep}", f"hydra.run.dir={tmp}/single/{sweep}", *args]  # the test's last: it wins
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=tmp, timeout=300)
+
+
+def store(tmp: Path):
+    return open_store(TrackingConfig(root=str(tmp / "runs")))
+
+
+def children(tmp: Path):
+    s = store(tmp)
+    parents = s.client.search_runs([s.experiment_id], "tags.`ablate.role` = 'sweep'", order_by=["attributes.start_time ASC"])
+    return s, parents, [s.client.search_runs([s.experiment_id], f"tags.mlflow.parentRunId = '{p.info.run_id}'") for p in parents]
+
+
+@pytest.mark.parametrize("name", VARIANTS)
+def test_every_variant_composes_to_the_papers_components(name):
+    cfg = load([f"variant={name}"]).model
+    want = variant(name)
+    assert (cfg.attention, cfg.bottleneck, cfg.perception, cfg.posenc) == \
+           (want.attention, want.bottleneck, want.perception, want.posenc)
+
+
+@pytest.mark.parametrize("name", ["smoke", "ablation", "paper"])
+def test_every_experiment_composes(name):
+    cfg = load([f"experiment={name}"])
+    assert cfg.trainer.steps >= 1
+    if name == "paper":
+        assert cfg.raster.size_px == 400 and cfg.model.feature_net.out_channels == 128
+
+
+BAD = [
+    (["variant=G"], "Could not find 'variant/G'; available options: A, B, C, D, E, F"),
+    (["model/attention=global"], "Could not find 'model/attention/global'; available options: atrous, local, mlp, none"),
+    (["model/bottleneck=vae"], "Could not find 'model/bottleneck/vae'; available options: bottleneck, none"),
+    (["model/posenc=learned"], "Could not find 'model/posenc/learned'; available options: fourier, none"),
+    (["model/perception=lstm"], "Could not find 'model/perception/lstm'; available options: none, rnn"),
+    (["trainer.stepz=3"], "trainer.stepz: Key 'stepz' not in 'TrainerConfig'; did you mean 'steps'?"),
+    (["trainer.steps=many"], "trainer.steps: Value 'many' of type 'str' could not be converted to Integer"),
+    (["model/posenc=fourier"], "model.posenc encodes positions for the bottleneck's pooling"),
+    (["trainer.steps=-5"], "trainer.steps must be >= 1, got -5"),
+    (["tracking.uri=http://127.0.0.1:9", "tracking.timeout_s=2"], "tracking server http://127.0.0.1:9 is unreachable"),
+    (["tracking.root=/proc/ablate"], "cannot write the tracking store under /proc/ablate"),
+    (["data.val.seed_start=10"], "overlap data.val seeds"),
+    (["-m", "variant=A,Z"], "Could not find 'variant/Z'"),
+    (["variant=F", "model/feature_net=paper", "raster.size_px=100"], "stride 8 does not divide raster.size_px 100"),
+]
+
+
+@pytest.mark.parametrize("args, message", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_input_fails_before_anything_runs(tmp_path, args, message):
+    res = train(tmp_path, *args)
+    assert res.returncode == 2, res.stderr[-2000:]
+    lines = [l for l in res.stderr.strip().splitlines() if l.startswith("ablate-train: error:")]
+    assert len(lines) == 1 and message in lines[0], res.stderr[-2000:]
+    assert not (tmp_path / "cache").exists() and not (tmp_path / "sweeps").exists()
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sweep")
+    first = train(tmp, "-m", "variant=A,F", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", *TINY, sweep="first")
+    return tmp, first
+
+
+def test_a_joblib_sweep_logs_two_finished_children_under_one_parent(sweep):
+    tmp, res = sweep
+    assert res.returncode == 0, res.stderr[-3000:]
+    s, parents, kids = children(tmp)
+    assert len(parents) == 1 and parents[0].info.status == "FINISHED"
+    assert sorted(r.data.tags["ablate.variant"] for r in kids[0]) == ["A", "F"]
+    for r in kids[0]:
+        assert r.info.status == "FINISHED"
+        for key in ("test.ade", "test.fde", "test.collision_m2", "test.collision_rate", "test.offroad_rate", "val.ade",
+                    "train.loss", "test.cv_ade"):
+            assert key in r.data.metrics, (r.info.run_name, key)
+        assert r.data.tags["ablate.choice.model/attention"] in ("none", "atrous")
+        assert r.data.params["model.attention"] in ("none", "atrous")
+        arts = {a.path for a in s.client.list_artifacts(r.info.run_id)}
+        assert {"config.yaml", "checkpoint"} <= arts
+    f = next(r for r in kids[0] if r.data.tags["ablate.variant"] == "F")
+    assert "test.entropy" in f.data.metrics and "test.cause_lift" in f.data.metrics
+    assert "| A | 1 |" in res.stdout and "| F | 1 |" in res.stdout  # the report, printed
+    report_files = {a.path for a in s.client.list_artifacts(parents[0].info.run_id, "report")}
+    assert {"report/report.md", "report/report.csv", "report/report.tex", "report/fig6.png"} <= report_files
+
+
+def test_report_numbers_equal_the_logged_metrics(sweep):
+    tmp, _ = sweep
+    s, parents, kids = children(tmp)
+    rep = collect(s, parents[0].info.run_id)
+    for r in kids[0]:
+        v = r.data.tags["ablate.variant"]
+        for key in ("test.ade", "test.fde", "test.collision_rate"):
+            assert math.isclose(rep.rows[v][key].mean, r.data.metrics[key], rel_tol=1e-9)
+
+
+def test_rerun_skips_finished_jobs_and_force_retrains(sweep):
+    tmp, _ = sweep
+    again = train(tmp, "-m", "variant=A,F", *TINY, sweep="again")
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert (again.stdout + again.stderr).count("is FINISHED; force=true retrains") == 2
+    _, _, kids = children(tmp)
+    assert sorted(r.data.tags["ablate.variant"] for r in kids[1]) == ["A", "F"]  # reused, not retrained
+    assert all("ablate.reused_run" in r.data.tags and "checkpoint" not in r.data.tags for r in kids[1])
+    assert "| A | 1 |" in again.stdout and "| F | 1 |" in again.stdout
+    forced = train(tmp, "-m", "variant=A", "force=true", *TINY, sweep="forced")
+    assert forced.returncode == 0, forced.stderr[-3000:]
+    _, _, kids = children(tmp)
+    assert [r.info.status for r in kids[2]] == ["FINISHED"]
+
+
+def test_a_failing_job_is_failed_with_its_traceback_and_the_sweep_goes_on(sweep):
+    tmp, _ = sweep
+    res = train(tmp, "-m", "variant=B", "optim.lr=1e-3,1e30", *TINY, sweep="failing")
+    s, parents, kids = children(tmp)
+    runs = {r.data.params["optim.lr"]: r for r in kids[-1]}
+    assert runs["1e+30"].info.status == "FAILED" and runs["0.001"].info.status == "FINISHED"
+    assert "NonFiniteLoss" in runs["1e+30"].data.tags["ablate.error"]
+    assert "traceback.txt" in {a.path for a in s.client.list_artifacts(runs["1e+30"].info.run_id)}
+    assert "failed runs:" in res.stdout and "FAILED" in res.stdout
+    assert parents[-1].info.status == "FAILED"
+
+
+def test_a_single_run_is_its_own_top_level_run(tmp_path):
+    res = train(tmp_path, "variant=B", *TINY, sweep="one")
+    assert res.returncode == 0, res.stderr[-3000:]
+    s = store(tmp_path)
+    runs = s.client.search_runs([s.experiment_id])
+    assert len(runs) == 1 and runs[0].info.status == "FINISHED" and "mlflow.parentRunId" not in runs[0].data.tags
