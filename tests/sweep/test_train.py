@@ -149,3 +149,14 @@ def test_a_single_run_is_its_own_top_level_run(tmp_path):
     s = store(tmp_path)
     runs = s.client.search_runs([s.experiment_id])
     assert len(runs) == 1 and runs[0].info.status == "FINISHED" and "mlflow.parentRunId" not in runs[0].data.tags
+
+
+@pytest.mark.slow
+def test_the_smoke_sweep_trains_all_six_variants(tmp_path):
+    res = train(tmp_path, "experiment=smoke", sweep="smoke")
+    assert res.returncode == 0, res.stderr[-3000:]
+    _, parents, kids = children(tmp_path)
+    assert sorted(r.data.tags["ablate.variant"] for r in kids[0]) == list(VARIANTS)
+    assert all(r.info.status == "FINISHED" for r in kids[0])
+    for v in VARIANTS:
+        assert f"| {v} | 1 |" in res.stdout
