@@ -117,7 +117,14 @@ def main() -> None:
     argv = sys.argv[1:]
     if not any(a in ("--help", "-h", "--cfg", "-c", "--info", "--hydra-help") for a in argv):
         preflight(argv)
-    _app()
+    try:
+        _app()
+    finally:  # Hydra skips on_multirun_end when a launcher's job died hard: the report must not depend on it
+        parent = os.environ.get(PARENT_ENV)
+        if parent and os.environ.get("ABLATE_REPORTED") != parent:
+            from ablate.sweep.callbacks import finish_sweep
+
+            finish_sweep(load(_overrides(argv)).tracking, parent)
 
 
 if __name__ == "__main__":

@@ -49,13 +49,22 @@ class SweepCallback(Callback):
             log.warning("could not build the sweep's data up front: %s", err)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        from ablate import tracking
-        from ablate.sweep.report import write_report
-
         parent = os.environ.get(PARENT_ENV)
         if not parent:
             return
-        store = tracking.open_store(_tracking(config))
-        rep = write_report(store, parent, Path(config.tracking.root) / "reports")
-        print(rep.markdown)
-        tracking.end_run(store, parent, "FAILED" if rep.failed else "FINISHED")
+        finish_sweep(_tracking(config), parent)
+
+
+def finish_sweep(cfg, parent: str) -> None:
+    """Write the report and end the parent run (once: from on_multirun_end, or from ablate-train when
+    Hydra stopped before reaching it)."""
+    from ablate import tracking
+    from ablate.sweep.report import write_report
+
+    if os.environ.get("ABLATE_REPORTED") == parent:
+        return
+    os.environ["ABLATE_REPORTED"] = parent
+    store = tracking.open_store(cfg)
+    rep = write_report(store, parent, Path(cfg.root) / "reports")
+    print(rep.markdown)
+    tracking.end_run(store, parent, "FAILED" if rep.failed else "FINISHED")
