@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
+from ablate.fs import ensure_writable
+
 
 class TrackingError(RuntimeError):
     """The tracking store cannot be used, phrased in one line with what to do."""
@@ -41,10 +43,7 @@ def resolve_uri(cfg: TrackingConfig) -> str:
         return cfg.uri
     root = Path(cfg.root).expanduser().absolute()
     try:
-        root.mkdir(parents=True, exist_ok=True)
-        probe = root / f".write-test-{os.getpid()}"
-        probe.touch()
-        probe.unlink()
+        ensure_writable(root)
     except OSError as err:
         raise TrackingError(f"cannot write the tracking store under {root} ({err.strerror}); "
                             "set tracking.root to a writable folder or tracking.uri to a server") from None

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from ablate.fs import ensure_writable
 from ablate.raster import RasterConfig, Renderer, channel_names, target_names
 from ablate.raster.render import to_ego_frame
 from ablate.world import CAUSE_KINDS, KINDS, WorldConfig, generate
@@ -222,10 +223,7 @@ def build(world: WorldConfig, raster: RasterConfig, split: SplitConfig, root: Pa
 
 def _writable(root: Path) -> None:
     try:
-        root.mkdir(parents=True, exist_ok=True)
-        probe = root / f".write-test-{os.getpid()}"
-        probe.touch()
-        probe.unlink()
+        ensure_writable(root)
     except OSError as err:
         raise OSError(f"cannot write the dataset cache under {root} ({err.strerror}); set data.root to a writable folder") from None
 
