@@ -80,7 +80,7 @@ def seed_everything(seed: int, threads: int) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
 
-def _prepare(model: Driver, batch: dict[str, torch.Tensor], channels_last: bool) -> torch.Tensor:
+def _prepare(batch: dict[str, torch.Tensor], channels_last: bool) -> torch.Tensor:
     x = batch["inputs"]
     return x.contiguous(memory_format=torch.channels_last) if channels_last else x
 
@@ -88,7 +88,7 @@ def _prepare(model: Driver, batch: dict[str, torch.Tensor], channels_last: bool)
 def train_step(model: Driver, batch: dict[str, torch.Tensor], opt: torch.optim.Optimizer, weights: LossWeights,
                step: int, grad_clip: float = 10.0, channels_last: bool = False) -> dict[str, float]:
     model.train()
-    out = model(_prepare(model, batch, channels_last))
+    out = model(_prepare(batch, channels_last))
     loss, terms = losses.total(out, losses.targets(batch, model.grid, model.steps), weights)
     if not torch.isfinite(loss):
         bad = ", ".join(f"{k}={v.item():.3g}" for k, v in terms.items() if not torch.isfinite(v)) or "the weighted sum"
@@ -114,7 +114,7 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
         rows.setdefault(name, []).append(v.detach().float().reshape(-1))
 
     for batch in loader:
-        out = model(_prepare(model, batch, channels_last))
+        out = model(_prepare(batch, channels_last))
         t = losses.targets(batch, grid, K)
         _, terms = losses.total(out, t, weights)
         for k, v in terms.items():

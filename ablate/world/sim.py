@@ -111,7 +111,7 @@ class Vehicle:
                 out.append((_idm(cfg, self.v, v0, g, 0.0, cfg.stop_line_gap_m), "traffic_light", line.light_id))
             elif line.stop_sign and line.id not in self.done_signs:
                 if self.v < 0.1 and g < 4.0:
-                    self.stop_wait[line.id] = self.stop_wait.get(line.id, 0.0) + 1.0
+                    self.stop_wait[line.id] = self.stop_wait.get(line.id, 0.0) + 1.0  # steps at rest before the line
                 out.append((_idm(cfg, self.v, v0, g, 0.0, cfg.stop_line_gap_m), "stop_sign", line.id))
         return out
 
