@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: env smoke ui test bench clean
+.PHONY: env system-deps smoke ui test bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -23,7 +23,11 @@ smoke: env
 ui: env
 	$(BIN)/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/runs/mlflow.db --host 127.0.0.1 --port 5000
 
-test: env
+# The Debian packages the tests drive for real (a headless Chromium), installed when missing.
+system-deps:
+	bash scripts/system-deps.sh
+
+test: env system-deps
 	$(BIN)/python -m pytest -q
 
 bench: env

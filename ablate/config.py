@@ -15,6 +15,7 @@ from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBase
 
 from ablate.data.cache import DataConfig
 from ablate.engine import OptimConfig, TrainerConfig
+from ablate.interpret.config import InterpretConfig
 from ablate.losses import LossWeights
 from ablate.models.config import ModelConfig
 from ablate.raster import RasterConfig
@@ -34,6 +35,7 @@ class AppConfig:
     optim: OptimConfig = field(default_factory=OptimConfig)
     trainer: TrainerConfig = field(default_factory=TrainerConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    interpret: InterpretConfig = field(default_factory=InterpretConfig)
     seed: int = 0
     force: bool = False
 
@@ -42,6 +44,12 @@ class AppConfig:
         from ablate.models.build import check_compatible
 
         check_compatible(self.model, self.raster)
+        panel = self.interpret.seeds
+        for name in ("train", "val", "test"):
+            seeds = getattr(self.data, name).seeds
+            if panel.start < seeds.stop and seeds.start < panel.stop:
+                raise ValueError(f"interpret.panel_seed {panel.start} (seeds {panel.start}..{panel.stop - 1}) overlaps "
+                                 f"data.{name} seeds {seeds.start}..{seeds.stop - 1}; move interpret.panel_seed")
 
 
 ConfigStore.instance().store(name="ablate_schema", node=AppConfig)

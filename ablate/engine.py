@@ -15,6 +15,7 @@ from ablate import losses, metrics
 from ablate.losses import LossWeights
 from ablate.models.driver import Driver
 from ablate.raster.channels import target_names
+from ablate.world import KINDS
 from ablate.world.scenarios import EGO_LENGTH_M, EGO_WIDTH_M
 
 
@@ -132,6 +133,7 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
         add("collision_m2", col)
         add("collision_rate", rate)
         add("offroad_rate", metrics.offroad(masks, tg[:, names.index("drivable")]))
+        add("_kind", batch["kind"])
         for name, alpha in (("", out.attention), ("object_", out.object_attention)):
             if alpha is None:
                 continue
@@ -140,12 +142,21 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
             add(f"{name}entropy_norm", s_norm)
             for k, v in metrics.cause_scores(alpha, t.cause).items():
                 add(f"{name}{k}", v)
+    kind = torch.cat(rows.pop("_kind")).long()
     out_metrics = {}
     for k, v in rows.items():
         v = torch.cat(v)
-        finite = v[torch.isfinite(v)]
-        out_metrics[k] = float(finite.mean()) if len(finite) else float("nan")
+        out_metrics[k] = _finite_mean(v)
+        if "cause_" in k:  # the causal-attention scores per scenario kind too: `cause_lift.traffic_light`
+            for i, name in enumerate(KINDS):
+                if (kind == i).any():
+                    out_metrics[f"{k}.{name}"] = _finite_mean(v[kind == i])
     return out_metrics
+
+
+def _finite_mean(v: torch.Tensor) -> float:
+    finite = v[torch.isfinite(v)]
+    return float(finite.mean()) if len(finite) else float("nan")
 
 
 def _batches(ds, batch_size: int, gen: torch.Generator) -> Iterator[dict[str, torch.Tensor]]:

@@ -160,6 +160,12 @@ class RunTracker:
     def log_artifact(self, path: Path | str, folder: str | None = None) -> None:
         self.store.client.log_artifact(self.run_id, str(path), folder)
 
+    def log_artifacts(self, folder: Path | str, under: str | None = None) -> None:
+        self.store.client.log_artifacts(self.run_id, str(folder), under)
+
+    def set_tag(self, key: str, value: str) -> None:
+        self.store.client.set_tag(self.run_id, key, value)
+
     def log_text(self, text: str, name: str) -> None:
         self.store.client.log_text(self.run_id, text, name)
 

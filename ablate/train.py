@@ -65,7 +65,29 @@ def run_job(cfg: DictConfig) -> dict[str, float] | None:
         final = fit(model, ds["train"], ds["val"], ds["test"], replace(app.trainer, seed=app.seed), app.optim, app.loss,
                     run, app.world.dt_s, ckpt)
         run.log_artifact(ckpt, "checkpoint")
+        if app.interpret.enabled and app.model.attention != "none":
+            final.update(_interpret(run, model, app, ds["test"], out_dir / "interpret"))
     return final
+
+
+def _interpret(run, model, app, test_ds, out: Path) -> dict[str, float]:
+    """The interpretability artifacts, after the checkpoint and the metrics are safe: a failure here is
+    logged on the run (tag ablate.interpret_error, interpret_traceback.txt) and the run stays FINISHED."""
+    import traceback
+
+    from ablate.data.cache import split_world
+    from ablate.interpret import interpret
+
+    try:
+        scores = interpret(model, split_world(app.world, app.data, "test"), app.raster, app.interpret, test_ds, out)
+    except Exception as err:
+        log.exception("the interpretability pass failed: %s", err)
+        run.set_tag("ablate.interpret_error", f"{err.__class__.__name__}: {err}"[:5000])
+        run.log_text("".join(traceback.format_exception(err)), "interpret_traceback.txt")
+        return {}
+    run.log_metrics(scores, app.trainer.steps)
+    run.log_artifacts(out, "interpret")
+    return scores
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")

@@ -14,6 +14,7 @@ defaults:
   - optim: adam
   - trainer: cpu
   - tracking: local
+  - interpret: default
   - variant: A
   - experiment: null
   - _self_

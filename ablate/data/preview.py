@@ -11,19 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ablate.data.dataset import DrivingDataset  # noqa: E402
-from ablate.raster import CHANNELS, TARGETS  # noqa: E402
-
-
-def _composite(inputs: np.ndarray) -> np.ndarray:
-    """A flattened colour view: road grey, route blue, objects red, ego green, lights yellow."""
-    c = {n: inputs[i].astype(np.float32) / 255 for i, n in enumerate(CHANNELS)}
-    road = np.maximum(c["roadmap_lanes"], c["roadmap_crosswalks"] * 0.6)
-    rgb = np.stack([road * 0.5, road * 0.5, road * 0.5], -1)
-    rgb[..., 2] = np.maximum(rgb[..., 2], c["route"] * 0.45)
-    rgb[..., 0] = np.maximum(rgb[..., 0], np.maximum(c["objects_t0"], c["lights_t0"]))
-    rgb[..., 1] = np.maximum(rgb[..., 1], np.maximum(c["ego_box"], c["ego_past"]))
-    rgb[..., 1] = np.maximum(rgb[..., 1], c["lights_t0"] * 0.8 + c["roadmap_stops"])
-    return np.clip(rgb, 0, 1)
+from ablate.raster import CHANNELS, TARGETS, composite  # noqa: E402
 
 
 def write_preview(ds: DrivingDataset, out: Path | str, n: int = 4) -> Path:
@@ -40,7 +28,7 @@ def write_preview(ds: DrivingDataset, out: Path | str, n: int = 4) -> Path:
         future = targets[[TARGETS.index(f"ego_box_k{k}") for k in range(1, 11) if f"ego_box_k{k}" in TARGETS]].max(0)
         panels.append((np.maximum(future, inputs[CHANNELS.index("ego_box")] // 2), "expert future", "viridis"))
         panels.append((targets[TARGETS.index("cause")], "cause mask", "magma"))
-        panels.append((_composite(inputs), "composite", None))
+        panels.append((composite(inputs), "composite", None))
         for col, (img, title, cmap) in enumerate(panels):
             ax = axes[row, col]
             ax.imshow(img, cmap=cmap, vmin=0, vmax=255 if cmap else None, interpolation="nearest")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 PAST_FRAMES = 5
 FUTURE_STEPS = 10
 
@@ -105,3 +107,15 @@ class RasterConfig:
         if group not in self.groups:
             raise ValueError(f"unknown channel group {group!r}; defined: {', '.join(self.groups)}")
         return channel_indices(list(self.groups[group]), past_frames)
+
+
+def composite(inputs: np.ndarray) -> np.ndarray:
+    """A flattened colour view: road grey, route blue, objects red, ego green, lights yellow."""
+    c = {n: inputs[i].astype(np.float32) / 255 for i, n in enumerate(CHANNELS)}
+    road = np.maximum(c["roadmap_lanes"], c["roadmap_crosswalks"] * 0.6)
+    rgb = np.stack([road * 0.5, road * 0.5, road * 0.5], -1)
+    rgb[..., 2] = np.maximum(rgb[..., 2], c["route"] * 0.45)
+    rgb[..., 0] = np.maximum(rgb[..., 0], np.maximum(c["objects_t0"], c["lights_t0"]))
+    rgb[..., 1] = np.maximum(rgb[..., 1], np.maximum(c["ego_box"], c["ego_past"]))
+    rgb[..., 1] = np.maximum(rgb[..., 1], c["lights_t0"] * 0.8 + c["roadmap_stops"])
+    return np.clip(rgb, 0, 1)

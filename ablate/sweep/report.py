@@ -12,7 +12,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-# metric key in MLflow -> (column, lower is better)
+# metric key in MLflow -> (column, lower is better; None: no direction, nothing marked)
 METRICS = {
     "test.ade": ("ADE (m)", True),
     "test.fde": ("FDE (m)", True),
@@ -24,8 +24,12 @@ METRICS = {
     "test.cause_mass": ("mass on cause", False),
     "test.cause_lift": ("lift", False),
     "test.cause_hit": ("hit rate", False),
+    "test.cf_jsd": ("CF shift (JSD)", False),
+    "test.cf_mass_left": ("CF mass left", False),
+    "test.cf_traj_change_m": ("CF traj. change (m)", None),
     "test.cv_ade": ("const.-vel. ADE", True),
 }
+BY_KIND = ("test.cause_lift", "test.cause_hit")  # also reported per scenario kind: test.cause_lift.<kind>
 # two-sided 95 % Student t quantiles by degrees of freedom
 T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228,
        15: 2.131, 20: 2.086, 30: 2.042}
@@ -60,6 +64,7 @@ class Cell:
 class Report:
     rows: dict[str, dict[str, Cell]]  # variant -> metric -> cell
     runs: list[dict]  # every child run: name, variant, seed, status
+    kinds: dict[str, dict[str, Cell]] = field(default_factory=dict)  # variant -> "test.cause_lift.<kind>" -> cell
     markdown: str = ""
     paths: dict[str, Path] = field(default_factory=dict)
 
@@ -71,11 +76,13 @@ class Report:
 def collect(store, parent_id: str) -> Report:
     runs = store.client.search_runs([store.experiment_id], f"tags.mlflow.parentRunId = '{parent_id}'", max_results=5000)
     rows: dict[str, dict[str, Cell]] = {}
+    kinds: dict[str, dict[str, Cell]] = {}
     info = []
     for r in sorted(runs, key=lambda r: (r.data.tags.get("ablate.variant", ""), r.data.tags.get("ablate.seed", ""))):
         v = r.data.tags.get("ablate.variant", "?")
         info.append({"name": r.info.run_name, "variant": v, "seed": r.data.tags.get("ablate.seed"), "status": r.info.status,
-                     "run_id": r.info.run_id, "error": r.data.tags.get("ablate.error", "")})
+                     "run_id": r.info.run_id, "error": r.data.tags.get("ablate.error", ""),
+                     "source_id": r.data.tags.get("ablate.reused_run", r.info.run_id)})
         if r.info.status != "FINISHED":
             continue
         cells = rows.setdefault(v, {k: Cell([]) for k in METRICS})
@@ -83,7 +90,10 @@ def collect(store, parent_id: str) -> Report:
             x = r.data.metrics.get(k)
             if x is not None and math.isfinite(x):
                 cells[k].values.append(x)
-    return Report(rows, info)
+        for k, x in r.data.metrics.items():
+            if k.startswith(tuple(f"{m}." for m in BY_KIND)) and math.isfinite(x):
+                kinds.setdefault(v, {}).setdefault(k, Cell([])).values.append(x)
+    return Report(rows, info, kinds)
 
 
 def _columns(rep: Report) -> list[str]:
@@ -93,7 +103,7 @@ def _columns(rep: Report) -> list[str]:
 def _best(rep: Report, k: str) -> set[str]:
     """The variants holding the column's best mean (ties share it; a column where all tie marks none)."""
     means = {v: c[k].mean for v, c in rep.rows.items() if c[k].n}
-    if len(means) < 2:
+    if len(means) < 2 or METRICS[k][1] is None:
         return set()
     best = (min if METRICS[k][1] else max)(means.values())
     winners = {v for v, m in means.items() if m == best}
@@ -119,9 +129,29 @@ def markdown(rep: Report) -> str:
         out.append(f"| {v} | {n} | " + " | ".join(parts) + " |")
     text = "\n".join(out)
     text += "\n\nmean ± std over seeds (Δ against A); bold: the best per column; 95 % intervals in the CSV."
+    if rep.kinds:
+        text += "\n\n" + by_kind(rep)
     if rep.failed:
         text += "\n\nfailed runs:\n" + "\n".join(f"- {r['name']} ({r['status']}): {r['error'][:200]}" for r in rep.failed)
     return text
+
+
+def kind_names(rep: Report) -> list[str]:
+    return sorted({k.split(".")[-1] for cells in rep.kinds.values() for k in cells})
+
+
+def by_kind(rep: Report) -> str:
+    """Attention on the true cause per scenario kind: lift (hit rate), mean over seeds."""
+    kinds = kind_names(rep)
+    out = ["attention on the cause per scenario kind: lift (hit rate), test split", "",
+           "| variant | " + " | ".join(kinds) + " |", "|---|" + "---|" * len(kinds)]
+    for v, cells in sorted(rep.kinds.items()):
+        parts = []
+        for kind in kinds:
+            lift, hit = cells.get(f"test.cause_lift.{kind}"), cells.get(f"test.cause_hit.{kind}")
+            parts.append(f"{lift.mean:.2f} ({hit.mean:.2f})" if lift and hit else "–")
+        out.append(f"| {v} | " + " | ".join(parts) + " |")
+    return "\n".join(out)
 
 
 def to_csv(rep: Report) -> str:
@@ -133,6 +163,9 @@ def to_csv(rep: Report) -> str:
             c, base = cells[k], rep.rows.get("A", {}).get(k)
             delta = c.mean - base.mean if base is not None and base.n and c.n else float("nan")
             w.writerow([v, k, c.n, c.mean, c.std, c.ci95, delta, int(v in _best(rep, k))])
+    for v, cells in sorted(rep.kinds.items()):
+        for k, c in sorted(cells.items()):
+            w.writerow([v, k, c.n, c.mean, c.std, c.ci95, float("nan"), 0])
     return buf.getvalue()
 
 
@@ -173,8 +206,9 @@ def bar_chart(rep: Report, path: Path) -> Path:
     return path
 
 
-def write_report(store, parent_id: str, out_root: Path) -> Report:
-    """Collect, format, write under out_root/<parent>/ and log to the parent run."""
+def write_report(store, parent_id: str, out_root: Path, html: bool = True) -> Report:
+    """Collect, format, write under out_root/<parent>/ (with the HTML page unless html=False) and log to
+    the parent run's report/."""
     rep = collect(store, parent_id)
     rep.markdown = markdown(rep)
     out = Path(out_root).absolute() / parent_id
@@ -185,6 +219,10 @@ def write_report(store, parent_id: str, out_root: Path) -> Report:
     rep.paths["tex"].write_text(to_latex(rep))
     if rep.rows:
         bar_chart(rep, rep.paths["png"])
+    if html:
+        from ablate.sweep.html import write_html
+
+        rep.paths["html"] = write_html(store, rep, parent_id, out)
     for p in rep.paths.values():
         if p.exists():
             store.client.log_artifact(parent_id, str(p), "report")
@@ -199,6 +237,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--experiment", default="ablate")
     ap.add_argument("--root", default="runs", help="tracking.root of the sweep")
     ap.add_argument("--uri", default=None, help="tracking.uri, when the sweep logged to a server")
+    ap.add_argument("--html", action="store_true", help="also write the sweep's page (index.html: tables, galleries, "
+                    "counterfactuals, failure cases); a sweep writes it when it ends")
     args = ap.parse_args(argv)
     try:
         store = open_store(TrackingConfig(uri=args.uri, root=args.root, experiment=args.experiment))
@@ -209,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
             if not sweeps:
                 raise TrackingError(f"no sweep in experiment {args.experiment!r}; run `ablate-train -m ...` first")
             parent = sweeps[0].info.run_id
-        rep = write_report(store, parent, Path(args.root) / "reports")
+        rep = write_report(store, parent, Path(args.root) / "reports", html=args.html)
     except TrackingError as err:
         print(f"ablate-report: error: {err}", file=sys.stderr)
         return 2

@@ -131,13 +131,17 @@ class Scene:
         return strip_polygon(self.sim.route, lane_w, s[self.index] - self.ego_dims[0] / 2, end)
 
     # ---- counterfactuals ---------------------------------------------------------------
-    def counterfactual(self, remove: list[int | str] | tuple = (), light: str | None = None) -> "Scene":
+    def counterfactual(self, remove: list[int | str] | tuple = (), light: str | None = None,
+                       keep_past: bool = True) -> "Scene":
         """The same scene re-simulated without some objects ('vehicles', 'parked', 'pedestrians' or ids)
-        and/or with the ego's lights held 'green' or 'red'. The expert re-plans; the causes follow."""
+        and/or with the ego's lights held 'green' or 'red'. The expert re-plans; the causes follow.
+
+        `keep_past`: every remaining agent's history up to t = 0 is the one that happened, so the rendered
+        inputs differ only in the changed element; False re-simulates the whole drive from the warm-up."""
         spec = self.spec.without(list(remove))
         if light is not None:
             spec = spec.with_light(light, set(self.spec.ego.route))
-        sim = simulate(spec, self.cfg, self.duration_s)
+        sim = simulate(spec, self.cfg, self.duration_s, past=self.spec if keep_past else None)
         return Scene(spec, self.cfg, sim, self.index, self.duration_s)
 
 

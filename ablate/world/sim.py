@@ -415,35 +415,27 @@ class Sim:
         self.ego_d += dist * math.sin(self.psi)
         self.psi += dist * (self.kappa_cmd - kp * math.cos(self.psi) / denom)
 
-    def run(self) -> SimResult:
+    def run(self, past: "Sim | None" = None) -> SimResult:
+        """Simulate every step. With `past` (a fresh Sim of the original spec), the steps up to t = 0 copy
+        that run's state for every agent both share: a counterfactual keeps the history as it happened and
+        differs from t = 0 on, when the expert re-plans."""
         T, n = len(self.times), len(self.agents)
         tracks = np.zeros((n, T, 4))
         self.ego_d = float(self.d_ref(self.ego.s)[0])
+        if past is not None:
+            past.ego_d = float(past.d_ref(past.ego.s)[0])
         lights = list(self.m.lights.values())
         light_states = np.zeros((len(lights), T), dtype=np.int8)
         binding: list[list[tuple[str, int]]] = []
         ego_s = np.zeros(T)
         for step, t in enumerate(self.times):
-            if step == self.now and self.spec.perturb != (0.0, 0.0):
-                self.ego_d += self.spec.perturb[0]
-                self.psi += self.spec.perturb[1]
-            poses = self._poses(t)
-            tracks[:, step] = poses
-            ego_s[step] = self.ego.s
+            if past is not None and step <= self.now:
+                self._copy_state(past)
+                past._tick(step, t)
+            tracks[:, step], ego_s[step], bound = self._tick(step, t)
             for k, light in enumerate(lights):
                 light_states[k, step] = LIGHT_STATES.index(light.state(t))
-            self._update_pedestrians(t)
-            decisions = {i: self._decide(i, t, poses) for i in self.vehicles}
-            bound = list(decisions[0][1])
-            lo, hi = self.ego.s - 1.0, self.ego.s + self.ego.v * self.dt + 1.0
-            bound += [("parked_car", b[4]) for b in self.bumps if b[0] < hi and b[3] > lo]
             binding.append(bound)
-            for i, (a, _) in decisions.items():
-                dist = self._advance(self.vehicles[i], a)
-                if i == 0:
-                    self._steer(dist)
-                else:
-                    self.vehicles[i].s += dist
         ids = np.array([a.id for a in self.agents])
         dims = np.array([[a.length_m, a.width_m] for a in self.agents])
         res = SimResult(self.times, self.now, ids, [a.type for a in self.agents], dims, tracks,
@@ -451,6 +443,40 @@ class Sim:
         if self.spec.perturb != (0.0, 0.0):
             _smooth_past(res, self.spec.perturb, self.cfg.past_frames)
         return res
+
+    def _tick(self, step: int, t: float) -> tuple[np.ndarray, float, list[tuple[str, int]]]:
+        """One step: the poses and ego arc length at `step`, what bound the ego; then everyone moves."""
+        if step == self.now and self.spec.perturb != (0.0, 0.0):
+            self.ego_d += self.spec.perturb[0]
+            self.psi += self.spec.perturb[1]
+        poses = self._poses(t)
+        ego_s = self.ego.s
+        self._update_pedestrians(t)
+        decisions = {i: self._decide(i, t, poses) for i in self.vehicles}
+        bound = list(decisions[0][1])
+        lo, hi = self.ego.s - 1.0, self.ego.s + self.ego.v * self.dt + 1.0
+        bound += [("parked_car", b[4]) for b in self.bumps if b[0] < hi and b[3] > lo]
+        for i, (a, _) in decisions.items():
+            dist = self._advance(self.vehicles[i], a)
+            if i == 0:
+                self._steer(dist)
+            else:
+                self.vehicles[i].s += dist
+        return poses, ego_s, bound
+
+    def _copy_state(self, src: "Sim") -> None:
+        """Take over `src`'s dynamic state for the agents both have (matched by id)."""
+        index = {a.id: k for k, a in enumerate(src.agents)}
+        for k, vi in self.vehicles.items():
+            sv = src.vehicles[index[self.agents[k].id]]
+            vi.s, vi.v, vi.a, vi.d = sv.s, sv.v, sv.a, sv.d
+            vi.stop_wait, vi.done_signs, vi.go_on_yellow = dict(sv.stop_wait), set(sv.done_signs), set(sv.go_on_yellow)
+        for k in self.ped_s:
+            j = index[self.agents[k].id]
+            self.ped_s[k] = src.ped_s[j]
+            if k in self.ped_crossing:
+                self.ped_crossing[k] = src.ped_crossing[j]
+        self.ego_d, self.psi, self.kappa_cmd = src.ego_d, src.psi, src.kappa_cmd
 
     def _update_pedestrians(self, t: float) -> None:
         for k in self.ped_s:
@@ -484,6 +510,9 @@ def _smooth_past(res: SimResult, perturb: tuple[float, float], past: int) -> Non
         res.tracks[0, step] = (x - math.sin(h) * dd * w, y + math.cos(h) * dd * w, yaw + dpsi * w, v)
 
 
-def simulate(spec: ScenarioSpec, cfg: WorldConfig, duration_s: float = 0.0) -> SimResult:
-    """Simulate from the warm-up to `duration_s` past t = 0 plus the horizon."""
-    return Sim(spec, cfg, duration_s + cfg.horizon_s).run()
+def simulate(spec: ScenarioSpec, cfg: WorldConfig, duration_s: float = 0.0,
+             past: ScenarioSpec | None = None) -> SimResult:
+    """Simulate from the warm-up to `duration_s` past t = 0 plus the horizon; with `past`, the history up to
+    t = 0 is that spec's (see `Sim.run`)."""
+    t_end = duration_s + cfg.horizon_s
+    return Sim(spec, cfg, t_end).run(Sim(past, cfg, t_end) if past is not None else None)

@@ -10,3 +10,6 @@ hydra:
     params:
       variant: A,B,C,D,E,F
       seed: 0
+interpret:  # a lighter interpretability pass: the panel stays complete
+  counterfactuals: 16
+  episodes: 1

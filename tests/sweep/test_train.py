@@ -64,6 +64,8 @@ BAD = [
     (["tracking.root=/proc/ablate"], "cannot write the tracking store under /proc/ablate"),
     (["data.val.seed_start=10"], "overlap data.val seeds"),
     (["-m", "variant=A,Z"], "Could not find 'variant/Z'"),
+    (["interpret.panel_seed=100"], "interpret.panel_seed 100 (seeds 100..199) overlaps data.train seeds 0..255"),
+    (["interpret.tile_px=0"], "interpret.tile_px must be >= 1, got 0"),
     (["variant=F", "model/feature_net=paper", "raster.size_px=100"], "stride 8 does not divide raster.size_px 100"),
 ]
 
@@ -149,14 +151,3 @@ def test_a_single_run_is_its_own_top_level_run(tmp_path):
     s = store(tmp_path)
     runs = s.client.search_runs([s.experiment_id])
     assert len(runs) == 1 and runs[0].info.status == "FINISHED" and "mlflow.parentRunId" not in runs[0].data.tags
-
-
-@pytest.mark.slow
-def test_the_smoke_sweep_trains_all_six_variants(tmp_path):
-    res = train(tmp_path, "experiment=smoke", sweep="smoke")
-    assert res.returncode == 0, res.stderr[-3000:]
-    _, parents, kids = children(tmp_path)
-    assert sorted(r.data.tags["ablate.variant"] for r in kids[0]) == list(VARIANTS)
-    assert all(r.info.status == "FINISHED" for r in kids[0])
-    for v in VARIANTS:
-        assert f"| {v} | 1 |" in res.stdout

@@ -1,0 +1,196 @@
+"""One self-contained HTML page per sweep: the table, the Fig.-6 chart, the attention histograms, every
+variant's panel gallery on the same scenes side by side, attention over time, counterfactual pairs and
+failure cases. Images are embedded (data: URIs), so the page opens from the MLflow UI or a mail attachment."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import shutil
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ablate.sweep.report import METRICS, Report, _best, _columns, kind_names
+
+STYLE = """
+body { font-family: system-ui, sans-serif; margin: 1.5em; color: #222; }
+h1 { font-size: 1.4em; } h2 { font-size: 1.15em; margin-top: 1.8em; border-bottom: 1px solid #ccc; }
+table { border-collapse: collapse; font-size: 0.85em; margin: 0.5em 0; }
+td, th { border: 1px solid #ddd; padding: 3px 6px; text-align: center; vertical-align: top; }
+th { background: #f3f3f3; } td.best { font-weight: bold; background: #eef6ee; }
+img { display: block; } .row { display: flex; flex-wrap: wrap; gap: 6px; align-items: flex-start; }
+.note { color: #555; font-size: 0.85em; }
+"""
+
+
+def _uri(path: Path) -> str:
+    """A data: URI; overlays (PNG) are re-encoded as JPEG to keep the page small, charts and GIFs stay."""
+    data, mime = path.read_bytes(), {"png": "image/png", "gif": "image/gif"}[path.suffix[1:]]
+    if path.suffix == ".png" and path.stat().st_size > 40_000:
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 88])
+        if ok:
+            data, mime = buf.tobytes(), "image/jpeg"
+    return f"data:{mime};base64,{base64.b64encode(data).decode()}"
+
+
+def _img(path: Path, alt: str, width: int | None = None) -> str:
+    w = f' width="{width}"' if width else ""
+    return f'<img src="{_uri(path)}" alt="{html.escape(alt)}"{w}>'
+
+
+def _table(rep: Report) -> str:
+    cols = _columns(rep)
+    head = "".join(f"<th>{html.escape(METRICS[k][0])}</th>" for k in cols)
+    rows = []
+    for v, cells in sorted(rep.rows.items()):
+        tds = []
+        for k in cols:
+            c = cells[k]
+            text = f"{c.mean:.3f} ± {c.std:.3f}" if c.n else "–"
+            tds.append(f'<td class="best">{text}</td>' if v in _best(rep, k) else f"<td>{text}</td>")
+        rows.append(f"<tr><th>{v}</th><td>{max((c.n for c in cells.values()), default=0)}</td>{''.join(tds)}</tr>")
+    return f"<table><tr><th>variant</th><th>n</th>{head}</tr>{''.join(rows)}</table>"
+
+
+def _kind_table(rep: Report) -> str:
+    kinds = kind_names(rep)
+    rows = []
+    for v, cells in sorted(rep.kinds.items()):
+        tds = []
+        for kind in kinds:
+            lift, hit = cells.get(f"test.cause_lift.{kind}"), cells.get(f"test.cause_hit.{kind}")
+            tds.append(f"<td>{lift.mean:.2f} ({hit.mean:.2f})</td>" if lift and hit else "<td>–</td>")
+        rows.append(f"<tr><th>{v}</th>{''.join(tds)}</tr>")
+    head = "".join(f"<th>{html.escape(k)}</th>" for k in kinds)
+    return f"<table><tr><th>variant</th>{head}</tr>{''.join(rows)}</table>"
+
+
+def fetch(store, rep: Report, into: Path) -> dict[str, Path]:
+    import os
+
+    os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
+    """Each variant's interpret/ artifacts (its first finished seed; a reused run's source) -> local folders."""
+    found: dict[str, Path] = {}
+    for r in sorted(rep.runs, key=lambda r: (r["variant"], str(r["seed"]))):
+        if r["status"] != "FINISHED" or r["variant"] in found:
+            continue
+        names = {a.path for a in store.client.list_artifacts(r["source_id"])}
+        if "interpret" not in names:
+            continue
+        dst = into / r["variant"]
+        dst.mkdir(parents=True, exist_ok=True)
+        found[r["variant"]] = Path(store.client.download_artifacts(r["source_id"], "interpret", str(dst)))
+    return found
+
+
+def histogram_chart(folders: dict[str, Path], path: Path) -> Path | None:
+    """Every variant's attention-weight distribution in one chart (from its histogram.json)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = {v: json.loads((f / "histogram.json").read_text()) for v, f in folders.items() if (f / "histogram.json").exists()}
+    if not data:
+        return None
+    fig, ax = plt.subplots(figsize=(5.5, 3.0))
+    for v, h in sorted(data.items()):
+        counts = np.array(h["attention"]["counts"], float)
+        ax.stairs(counts / max(counts.sum(), 1), h["bins_log10"], label=f"{v} ({h['attention']['below_0.1']:.0%} < 0.1)")
+    ax.axvline(0, color="k", lw=0.6, ls="--")
+    ax.set_xlabel("log10(l·α)  (0 = uniform)", fontsize=8)
+    ax.set_ylabel("share of cells", fontsize=8)
+    ax.legend(fontsize=7)
+    ax.tick_params(labelsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _gallery(folders: dict[str, Path], key: str) -> str:
+    """Variants as rows, the panel's scenes as columns: the same scenes line up."""
+    panels = {v: json.loads((f / "panel.json").read_text()) for v, f in folders.items() if (f / "panel.json").exists()}
+    panels = {v: p for v, p in panels.items() if p and key in p[0]}
+    if not panels:
+        return '<p class="note">no variant has this attention.</p>'
+    cols = max(panels.values(), key=len)
+    head = "".join(f"<th>{html.escape(r['kind'])}<br>seed {r['seed']}</th>" for r in cols)
+    rows = []
+    for v, p in sorted(panels.items()):
+        tds = "".join(f"<td>{_img(folders[v] / r[key], f'{v} {r[key]}', 160)}</td>" for r in p)
+        rows.append(f"<tr><th>{v}</th>{tds}</tr>")
+    return f"<table><tr><th></th>{head}</tr>{''.join(rows)}</table>"
+
+
+def _section(folders: dict[str, Path], name: str, files) -> str:
+    parts = []
+    for v, f in sorted(folders.items()):
+        if not (f / name).exists():
+            continue
+        rows = json.loads((f / name).read_text())
+        imgs = files(f, rows)
+        if imgs:
+            parts.append(f"<h3>{v}</h3><div class='row'>{''.join(imgs)}</div>")
+    return "".join(parts) or '<p class="note">nothing to show.</p>'
+
+
+def _episodes(f: Path, rows: list[dict]) -> list[str]:
+    return [_img(f / r["gif"], r["gif"]) + _img(f / r["png"], r["png"], 900) for r in rows]
+
+
+def _pairs(f: Path, data: dict) -> list[str]:
+    s = data.get("summary", {})
+    note = (f"<p class='note'>{int(s.get('test.cf_pairs', 0))} pairs: mean JSD {s.get('test.cf_jsd', float('nan')):.3f}, "
+            f"mass left {s.get('test.cf_mass_left', float('nan')):+.3f}, model moved {s.get('test.cf_traj_change_m', float('nan')):.2f} m, "
+            f"expert moved {s.get('test.cf_expert_change_m', float('nan')):.2f} m</p>") if s else ""
+    imgs = [_img(f / a, a, 160) + _img(f / b, b, 160) for p in data.get("pairs", []) if "files" in p for a, b in [p["files"]]]
+    return [note + "<div class='row'>" + "".join(f"<div style='display:flex'>{x}</div>" for x in imgs) + "</div>"] if imgs else []
+
+
+def _failures(f: Path, rows: list[dict]) -> list[str]:
+    return [_img(f / r["file"], r["file"], 160) for r in rows]
+
+
+def write_html(store, rep: Report, parent_id: str, out: Path) -> Path:
+    """out/index.html for the sweep `parent_id`, written aside and renamed into place."""
+    tmp = Path(tempfile.mkdtemp(prefix=".html-", dir=out))
+    try:
+        folders = fetch(store, rep, tmp)
+        parent = store.client.get_run(parent_id)
+        hist = histogram_chart(folders, tmp / "histogram.png")
+        fig6 = rep.paths.get("png")
+        failed = "".join(f"<li>{html.escape(r['name'])} ({r['status']}): {html.escape(r['error'][:300])}</li>" for r in rep.failed)
+        body = [
+            f"<h1>ablate sweep {html.escape(parent.info.run_name or parent_id)}</h1>",
+            f"<p class='note'>parent run {parent_id}; {len(rep.runs)} runs; git {html.escape(parent.data.tags.get('ablate.git_commit', '?'))}; "
+            f"overrides: {html.escape(parent.data.tags.get('ablate.overrides', ''))}</p>",
+            "<h2>Comparison (test split, mean ± std over seeds)</h2>", _table(rep),
+            "<h2>Attention on the true cause per scenario kind: lift (hit rate)</h2>",
+            _kind_table(rep) if rep.kinds else "<p class='note'>no variant with attention.</p>",
+            "<h2>Fig. 6</h2>" + (_img(fig6, "fig6") if fig6 and fig6.exists() else "<p class='note'>no finished runs.</p>"),
+            "<h2>Attention weights</h2>" + (_img(hist, "histogram") if hist else "<p class='note'>no attention maps.</p>"),
+            "<h2>Attention on the panel (the same scenes for every variant)</h2>",
+            "<p class='note'>white: the 50 % and 90 % attention-mass contours; cyan: the expert's true cause; "
+            "green dots: the expert's plan; red dots: the model's.</p>", _gallery(folders, "file"),
+            "<h2>Object branch attention</h2>", _gallery(folders, "object_file"),
+            "<h2>Attention over time</h2>", _section(folders, "episodes.json", _episodes),
+            "<h2>Counterfactual pairs: the scene, and the scene without its cause</h2>",
+            _section(folders, "counterfactual.json", lambda f, d: _pairs(f, d)),
+            "<h2>Failure cases</h2>", _section(folders, "failures.json", _failures),
+        ]
+        if failed:
+            body.append(f"<h2>Failed runs</h2><ul>{failed}</ul>")
+        page = (f"<!doctype html><html lang='en'><head><meta charset='utf-8'><link rel='icon' href='data:,'><title>ablate sweep {parent_id}</title>"
+                f"<style>{STYLE}</style></head><body>{''.join(body)}</body></html>")
+        (tmp / "index.html").write_text(page)
+        final = out / "index.html"
+        (tmp / "index.html").replace(final)
+        return final
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
