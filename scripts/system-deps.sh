@@ -1,9 +1,14 @@
 #!/usr/bin/env bash
 # The Debian packages the test suite drives for real, installed when missing (needs root or sudo):
-#   chromium  - the HTML report is opened in a real headless browser
+#   chromium            the sweep's HTML page is opened in a real headless browser
+#   postgresql          the MLflow tracking server's store
+#   slurm-wlm, munge    a single-node SLURM cluster for the submitit launcher
 set -euo pipefail
 need=()
 command -v chromium >/dev/null 2>&1 || need+=(chromium)
+ls /usr/lib/postgresql/*/bin/pg_ctl >/dev/null 2>&1 || need+=(postgresql)
+command -v slurmctld >/dev/null 2>&1 || need+=(slurm-wlm)
+command -v munged >/dev/null 2>&1 || need+=(munge)
 if [ ${#need[@]} -eq 0 ]; then
   exit 0
 fi
@@ -14,4 +19,4 @@ if [ "$(id -u)" -ne 0 ]; then
 fi
 echo "system-deps: installing ${need[*]}"
 $SUDO apt-get update -qq
-DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${need[@]}" >/dev/null
+DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need[@]}" >/dev/null

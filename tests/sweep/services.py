@@ -1,0 +1,90 @@
+"""The real engines the tests use: PostgreSQL and SLURM started by scripts/services.sh, an MLflow server started
+by scripts/mlflow-server.sh. A missing engine fails the test with how to start it, never skips."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import time
+import urllib.request
+import uuid
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+PG = dict(host="127.0.0.1", port=5432, user="ablate", password="ablate")
+START_HINT = "start it with `sudo scripts/services.sh {what}` (`make test` does)"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def postgres_database() -> str:
+    """A fresh database on the local PostgreSQL; its name."""
+    import psycopg2
+
+    try:
+        conn = psycopg2.connect(dbname="postgres", connect_timeout=5, **PG)
+    except psycopg2.OperationalError as err:
+        pytest.fail(f"PostgreSQL is not reachable on 127.0.0.1:5432 as role ablate ({str(err).strip()}); "
+                    + START_HINT.format(what="postgres"))
+    name = f"ablate_test_{uuid.uuid4().hex[:8]}"
+    conn.autocommit = True
+    with conn.cursor() as cur:
+        cur.execute(f"CREATE DATABASE {name}")
+    conn.close()
+    return name
+
+
+def drop_database(name: str) -> None:
+    import psycopg2
+
+    conn = psycopg2.connect(dbname="postgres", connect_timeout=5, **PG)
+    conn.autocommit = True
+    with conn.cursor() as cur:
+        cur.execute(f"DROP DATABASE IF EXISTS {name} WITH (FORCE)")
+    conn.close()
+
+
+class MlflowServer:
+    """scripts/mlflow-server.sh on a free port, over a fresh PostgreSQL database."""
+
+    def __init__(self, tmp: Path) -> None:
+        self.db = postgres_database()
+        self.port = free_port()
+        self.uri = f"http://127.0.0.1:{self.port}"
+        env = {**os.environ, "BIN": str(Path(os.sys.executable).parent), "ABLATE_SERVER_PORT": str(self.port),
+               "ABLATE_DB_URI": f"postgresql+psycopg2://ablate:ablate@127.0.0.1:5432/{self.db}",
+               "ABLATE_ARTIFACTS": str(tmp / "artifacts"), "ABLATE_SERVER_WORKERS": "1"}
+        self.log = open(tmp / "server.log", "w")
+        t0 = time.perf_counter()
+        self.proc = subprocess.Popen(["bash", str(ROOT / "scripts" / "mlflow-server.sh")], env=env, stdout=self.log,
+                                     stderr=subprocess.STDOUT, start_new_session=True)
+        deadline = t0 + 120
+        while time.perf_counter() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"the MLflow server exited {self.proc.returncode}: {(tmp / 'server.log').read_text()[-2000:]}")
+            try:
+                with urllib.request.urlopen(self.uri + "/health", timeout=2) as r:
+                    if r.status == 200:
+                        break
+            except OSError:
+                time.sleep(0.25)
+        else:
+            raise RuntimeError("the MLflow server did not answer /health within 120 s")
+        self.start_s = time.perf_counter() - t0
+        print(f"\nMLflow server on PostgreSQL up in {self.start_s:.1f} s")
+
+    def close(self) -> None:
+        os.killpg(self.proc.pid, 15)
+        try:
+            self.proc.wait(20)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.proc.pid, 9)
+        self.log.close()
+        drop_database(self.db)
