@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 from dataclasses import dataclass
@@ -13,7 +14,7 @@ import torch
 
 from ablate import losses, metrics
 from ablate.losses import LossWeights
-from ablate.models.driver import Driver
+from ablate.models.driver import Driver, DriverOutput
 from ablate.raster.channels import target_names
 from ablate.world import KINDS
 from ablate.world.scenarios import EGO_LENGTH_M, EGO_WIDTH_M
@@ -47,11 +48,39 @@ class TrainerConfig:
     # channels_last aborted or segfaulted the backward pass of torch 2.13.0's CPU build in 7 of 8 tries;
     # an option for GPUs, off by default
     channels_last: bool = False
+    device: str = "cpu"  # cpu | cuda | auto (cuda when there is one)
+    precision: str = "32"  # 32 | bf16 (autocast, GPU only: on a CPU bf16 ran five times slower than fp32)
+    snapshot_every: int = 100  # steps between resumable snapshots in the job's folder (0: none)
+    devices: int = 1  # processes per node for DDP, launched with torchrun --nproc_per_node
+    nodes: int = 1
 
     def __post_init__(self) -> None:
-        for k in ("steps", "batch_size", "eval_every", "threads"):
+        for k in ("steps", "batch_size", "eval_every", "threads", "devices", "nodes"):
             if getattr(self, k) < 1:
                 raise ValueError(f"trainer.{k} must be >= 1, got {getattr(self, k)}")
+        if self.snapshot_every < 0:
+            raise ValueError(f"trainer.snapshot_every must be >= 0 (0: no snapshots), got {self.snapshot_every}")
+        if self.device not in ("cpu", "cuda", "auto"):
+            raise ValueError(f"trainer.device must be cpu, cuda or auto, got {self.device!r}")
+        if self.precision not in ("32", "bf16"):
+            raise ValueError(f"trainer.precision must be 32 or bf16, got {self.precision!r}")
+        if self.precision == "bf16" and self.device == "cpu":
+            raise ValueError("trainer.precision=bf16 is for GPUs (trainer.device=cuda); on a CPU bf16 autocast is "
+                             "about five times slower than fp32: use trainer.precision=32")
+        if self.batch_size % self.world_size:
+            raise ValueError(f"trainer.batch_size {self.batch_size} must split evenly over trainer.devices x "
+                             f"trainer.nodes = {self.world_size} processes")
+
+    @property
+    def world_size(self) -> int:
+        return self.devices * self.nodes
+
+    def torch_device(self) -> torch.device:
+        if self.device == "auto":
+            return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+        if self.device == "cuda" and not torch.cuda.is_available():
+            raise ValueError("trainer.device=cuda but torch sees no GPU; use trainer.device=cpu or auto")
+        return torch.device(self.device)
 
 
 @dataclass
@@ -62,8 +91,11 @@ class OptimConfig:
     lr_decay: float = 0.5  # the learning rate is multiplied by this every lr_decay_steps (exponentially)
     lr_decay_steps: int = 1000
     grad_clip: float = 10.0
+    eps: float = 1e-8  # Adam's epsilon
 
     def __post_init__(self) -> None:
+        if not self.eps > 0:
+            raise ValueError(f"optim.eps must be > 0, got {self.eps}")
         if not (self.lr > 0 and math.isfinite(self.lr)):
             raise ValueError(f"optim.lr must be a positive number, got {self.lr}")
         if not 0 < self.lr_decay <= 1:
@@ -81,16 +113,26 @@ def seed_everything(seed: int, threads: int) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
 
-def _prepare(batch: dict[str, torch.Tensor], channels_last: bool) -> torch.Tensor:
-    x = batch["inputs"]
+def _prepare(batch: dict[str, torch.Tensor], channels_last: bool, device: torch.device | None = None) -> torch.Tensor:
+    x = batch["inputs"] if device is None else batch["inputs"].to(device, non_blocking=True)
     return x.contiguous(memory_format=torch.channels_last) if channels_last else x
 
 
+def _autocast(device: torch.device, precision: str):
+    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
+
+
 def train_step(model: Driver, batch: dict[str, torch.Tensor], opt: torch.optim.Optimizer, weights: LossWeights,
-               step: int, grad_clip: float = 10.0, channels_last: bool = False) -> dict[str, float]:
+               step: int, grad_clip: float = 10.0, channels_last: bool = False, precision: str = "32") -> dict[str, float]:
+    """One optimiser step. `model` may be wrapped in DistributedDataParallel (its gradients are then averaged)."""
+    core = getattr(model, "module", model)
+    device = next(core.parameters()).device
+    batch = {k: v.to(device, non_blocking=True) for k, v in batch.items()}
     model.train()
-    out = model(_prepare(batch, channels_last))
-    loss, terms = losses.total(out, losses.targets(batch, model.grid, model.steps), weights)
+    with _autocast(device, precision):
+        out = model(_prepare(batch, channels_last))
+    out = _float(out)
+    loss, terms = losses.total(out, losses.targets(batch, core.grid, core.steps), weights)
     if not torch.isfinite(loss):
         bad = ", ".join(f"{k}={v.item():.3g}" for k, v in terms.items() if not torch.isfinite(v)) or "the weighted sum"
         raise NonFiniteLoss(f"the loss became {loss.item()} at step {step} ({bad}); lower trainer.lr or check the data")
@@ -101,10 +143,19 @@ def train_step(model: Driver, batch: dict[str, torch.Tensor], opt: torch.optim.O
     return {"loss": loss.item(), **{f"loss_{k}": v.item() for k, v in terms.items()}}
 
 
+def _float(out: DriverOutput, device: torch.device | None = None) -> DriverOutput:
+    """Autocast's bf16 outputs back to fp32 (losses and metrics in full precision), optionally moved."""
+    moved = {f.name: (v.float() if v.is_floating_point() else v).to(device or v.device) if isinstance(v, torch.Tensor) else v
+             for f in dataclasses.fields(out) for v in [getattr(out, f.name)]}
+    return DriverOutput(**moved)
+
+
 @torch.no_grad()
-def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_last: bool = False) -> dict[str, float]:
+def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_last: bool = False,
+             precision: str = "32") -> dict[str, float]:
     """Every metric over a split: the model's and the constant-velocity baseline's ADE/FDE, collision,
-    off-road, attention entropy and the causal-attention scores, and the loss terms."""
+    off-road, attention entropy and the causal-attention scores, and the loss terms (computed on the CPU)."""
+    device = next(model.parameters()).device
     model.eval()
     grid, K = model.grid, model.steps
     names = target_names(K)
@@ -115,7 +166,9 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
         rows.setdefault(name, []).append(v.detach().float().reshape(-1))
 
     for batch in loader:
-        out = model(_prepare(batch, channels_last))
+        with _autocast(device, precision):
+            out = model(_prepare(batch, channels_last, device))
+        out = _float(out, torch.device("cpu"))
         t = losses.targets(batch, grid, K)
         _, terms = losses.total(out, t, weights)
         for k, v in terms.items():
@@ -159,40 +212,115 @@ def _finite_mean(v: torch.Tensor) -> float:
     return float(finite.mean()) if len(finite) else float("nan")
 
 
-def _batches(ds, batch_size: int, gen: torch.Generator) -> Iterator[dict[str, torch.Tensor]]:
-    epoch = 0
-    while True:
-        if hasattr(ds, "set_epoch"):
-            ds.set_epoch(epoch)
-        loader = torch.utils.data.DataLoader(ds, batch_size=batch_size, shuffle=True, drop_last=len(ds) >= batch_size,
-                                             generator=gen)
-        yield from loader
-        epoch += 1
+class Batches:
+    """Shuffled batches, epoch after epoch, with a position that can be saved and restored exactly: the
+    generator's state at the epoch's start, the epoch and the batch within it."""
+
+    def __init__(self, ds, batch_size: int, gen: torch.Generator) -> None:
+        self.ds, self.batch_size, self.gen = ds, batch_size, gen
+        self.epoch, self.pos, self.start = 0, 0, gen.get_state()
+        self._perm: torch.Tensor | None = None
+
+    def state(self) -> dict:
+        return {"epoch": self.epoch, "pos": self.pos, "gen": self.start}
+
+    def restore(self, state: dict) -> None:
+        self.epoch, self.pos, self.start, self._perm = state["epoch"], state["pos"], state["gen"], None
+
+    def __next__(self) -> dict[str, torch.Tensor]:
+        n = len(self.ds)
+        per_epoch = n // self.batch_size if n >= self.batch_size else 1  # drop the last partial batch
+        if self.pos >= per_epoch:
+            self.epoch, self.pos, self._perm = self.epoch + 1, 0, None
+            self.start = self.gen.get_state()
+        if self._perm is None:
+            self.gen.set_state(self.start)
+            if hasattr(self.ds, "set_epoch"):
+                self.ds.set_epoch(self.epoch)
+            self._perm = torch.randperm(n, generator=self.gen)
+        idx = self._perm[self.pos * self.batch_size : (self.pos + 1) * self.batch_size]
+        self.pos += 1
+        return torch.utils.data.default_collate([self.ds[int(i)] for i in idx])
+
+
+def _shard(batch: dict[str, torch.Tensor], rank: int, world: int) -> dict[str, torch.Tensor]:
+    """This process's contiguous share of the global batch (DDP then averages the gradients)."""
+    if world == 1:
+        return batch
+    n = len(batch["inputs"]) // world
+    return {k: v[rank * n : (rank + 1) * n] for k, v in batch.items()}
 
 
 def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: OptimConfig, weights: LossWeights,
-        tracker: Tracker, dt: float, checkpoint: Path | None = None) -> dict[str, float]:
+        tracker: Tracker, dt: float, checkpoint: Path | None = None, snapshot: Path | None = None) -> dict[str, float]:
     """Adam with exponential learning-rate decay; periodic validation; a final test; a checkpoint.
-    Seed the model's construction too (`seed_everything` before `build_model`) for a repeatable run."""
+    Seed the model's construction too (`seed_everything` before `build_model`) for a repeatable run.
+
+    `snapshot`: every cfg.snapshot_every steps the whole training state (weights, optimiser, schedule, data
+    position, random state) is written there, and a fit that finds one resumes from it - a requeued job
+    or an elastically restarted rank continues where the snapshot left off. Under torch.distributed every
+    rank trains on its share of each global batch; only rank 0 evaluates, logs, checkpoints and snapshots."""
     gen = seed_everything(cfg.seed, cfg.threads)
+    dist = torch.distributed.is_available() and torch.distributed.is_initialized()
+    rank, world = (torch.distributed.get_rank(), torch.distributed.get_world_size()) if dist else (0, 1)
+    device = cfg.torch_device()
+    if device.type == "cuda":
+        device = torch.device("cuda", torch.cuda.current_device())  # this rank's GPU (set from LOCAL_RANK)
+    model = model.to(device)
     if cfg.channels_last:
         model = model.to(memory_format=torch.channels_last)
-    opt = torch.optim.Adam(model.parameters(), lr=optim.lr)
+    opt = torch.optim.Adam(model.parameters(), lr=optim.lr, eps=optim.eps)
     sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=optim.lr_decay ** (1.0 / optim.lr_decay_steps))
+    batches = Batches(train_ds, cfg.batch_size, gen)
+    first = 1
+    if snapshot is not None and Path(snapshot).exists():
+        first = _load_snapshot(Path(snapshot), model, opt, sched, batches) + 1
+    wrapped = model
+    if dist:
+        wrapped = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
     evaluate_on = lambda ds: evaluate(model, torch.utils.data.DataLoader(ds, batch_size=cfg.batch_size), weights, dt,
-                                      cfg.channels_last)
-    batches = _batches(train_ds, cfg.batch_size, gen)
-    for step in range(1, cfg.steps + 1):
-        values = train_step(model, next(batches), opt, weights, step, optim.grad_clip, cfg.channels_last)
+                                      cfg.channels_last, cfg.precision)
+    for step in range(first, cfg.steps + 1):
+        values = train_step(wrapped, _shard(next(batches), rank, world), opt, weights, step, optim.grad_clip,
+                            cfg.channels_last, cfg.precision)
         sched.step()
-        tracker.log_metrics({**{f"train/{k}": v for k, v in values.items()}, "train/lr": sched.get_last_lr()[0]}, step)
-        if step % cfg.eval_every == 0 or step == cfg.steps:
-            tracker.log_metrics({f"val/{k}": v for k, v in evaluate_on(val_ds).items()}, step)
-    final = {f"test/{k}": v for k, v in evaluate_on(test_ds).items()}
-    tracker.log_metrics(final, cfg.steps)
-    if checkpoint is not None:
-        save_checkpoint(model, checkpoint)
+        if rank == 0:
+            tracker.log_metrics({**{f"train/{k}": v for k, v in values.items()}, "train/lr": sched.get_last_lr()[0]}, step)
+            if step % cfg.eval_every == 0 or step == cfg.steps:
+                tracker.log_metrics({f"val/{k}": v for k, v in evaluate_on(val_ds).items()}, step)
+            if snapshot is not None and cfg.snapshot_every and step % cfg.snapshot_every == 0 and step < cfg.steps:
+                _save_snapshot(Path(snapshot), step, model, opt, sched, batches)
+    final = {f"test/{k}": v for k, v in evaluate_on(test_ds).items()} if rank == 0 else {}
+    if rank == 0:
+        tracker.log_metrics(final, cfg.steps)
+        if checkpoint is not None:
+            save_checkpoint(model, checkpoint)
+    if dist:
+        torch.distributed.barrier()
     return final
+
+
+def _save_snapshot(path: Path, step: int, model, opt, sched, batches: Batches) -> None:
+    state = {"step": step, "model": model.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(),
+             "batches": batches.state(), "torch_rng": torch.get_rng_state()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save(state, tmp)
+    tmp.replace(path)  # a snapshot is whole or absent
+
+
+def _load_snapshot(path: Path, model, opt, sched, batches: Batches) -> int:
+    try:
+        state = torch.load(path, map_location=next(model.parameters()).device, weights_only=True)
+    except Exception as err:
+        raise OSError(f"the training snapshot {path} is unreadable ({err.__class__.__name__}); delete it to start "
+                      "this job over") from None
+    model.load_state_dict(state["model"])
+    opt.load_state_dict(state["opt"])
+    sched.load_state_dict(state["sched"])
+    batches.restore({**state["batches"], "gen": state["batches"]["gen"].cpu()})
+    torch.set_rng_state(state["torch_rng"].cpu())
+    return int(state["step"])
 
 
 def save_checkpoint(model: torch.nn.Module, path: Path) -> None:

@@ -170,14 +170,30 @@ class RunTracker:
         self.store.client.log_text(self.run_id, text, name)
 
 
+def run_status(store: Store, run_id: str) -> str | None:
+    try:
+        return store.client.get_run(run_id).info.status
+    except Exception:  # deleted, or from another store
+        return None
+
+
 @contextlib.contextmanager
 def job_run(store: Store, name: str, tags: dict[str, str], parent_id: str | None = None,
-            flush_every: int = 200) -> Iterator[RunTracker]:
-    """A run that always ends: FINISHED, or FAILED with the traceback attached (and re-raised)."""
+            flush_every: int = 200, resume: str | None = None) -> Iterator[RunTracker]:
+    """A run that always ends: FINISHED, or FAILED (KILLED when interrupted) with the traceback attached and
+    re-raised. `resume`: the id of this job's earlier, unfinished run, which is RUNNING again instead of a new one."""
     if parent_id:
         tags = {**tags, "mlflow.parentRunId": parent_id}
-    run = store.client.create_run(store.experiment_id, run_name=name, tags=tags)
-    tracker = RunTracker(store, run.info.run_id, flush_every)
+    if resume:
+        store.client.update_run(resume, status="RUNNING")
+        with contextlib.suppress(Exception):
+            store.client.delete_tag(resume, "ablate.error")
+        n = int(store.client.get_run(resume).data.tags.get("ablate.resumed", "0")) + 1
+        store.client.set_tag(resume, "ablate.resumed", str(n))
+        run_id = resume
+    else:
+        run_id = store.client.create_run(store.experiment_id, run_name=name, tags=tags).info.run_id
+    tracker = RunTracker(store, run_id, flush_every)
     try:
         yield tracker
         tracker.flush()
@@ -186,7 +202,7 @@ def job_run(store: Store, name: str, tags: dict[str, str], parent_id: str | None
             tracker.flush()
         with contextlib.suppress(Exception):
             tracker.log_text("".join(traceback.format_exception(err)), "traceback.txt")
-            store.client.set_tag(run.info.run_id, "ablate.error", f"{err.__class__.__name__}: {err}"[:5000])
-        end_run(store, run.info.run_id, "KILLED" if isinstance(err, KeyboardInterrupt) else "FAILED")
+            store.client.set_tag(run_id, "ablate.error", f"{err.__class__.__name__}: {err}"[:5000])
+        end_run(store, run_id, "KILLED" if isinstance(err, (KeyboardInterrupt, SystemExit)) else "FAILED")
         raise
-    end_run(store, run.info.run_id, "FINISHED")
+    end_run(store, run_id, "FINISHED")

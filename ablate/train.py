@@ -29,44 +29,79 @@ COMPONENTS = ("variant", "model/attention", "model/bottleneck", "model/posenc", 
 def run_job(cfg: DictConfig) -> dict[str, float] | None:
     """Train one configuration; None when skipped (a FINISHED run with the same config exists)."""
     from ablate import tracking
-    from ablate.data import build_all
-    from ablate.data.dataset import DrivingDataset
-    from ablate.engine import fit, seed_everything
-    from ablate.models import build_model
 
     app = to_object(cfg)
     hc = HydraConfig.get()
     choices = {k: str(v) for k, v in hc.runtime.choices.items() if k in COMPONENTS}
     resolved = OmegaConf.to_container(cfg, resolve=True)
     chash = config_hash(resolved)
-    store = tracking.open_store(app.tracking)
+    out_dir, rank = Path(hc.runtime.output_dir), 0
+    if app.trainer.world_size > 1:
+        from ablate.distributed import init_distributed, share
+
+        rank = init_distributed(app.trainer, hc.mode == RunMode.MULTIRUN)
+        out_dir = Path(share(str(out_dir)))  # every rank uses rank 0's folder: one snapshot, one run id
+    store = tracking.open_store(app.tracking) if rank == 0 else None  # only rank 0 talks to MLflow and writes files
     parent = os.environ.get(PARENT_ENV) if hc.mode == RunMode.MULTIRUN else None
     tags = {"ablate.variant": choices.get("variant", "custom"), "ablate.seed": str(app.seed), "ablate.config_hash": chash,
             "ablate.git_commit": git_commit(), **{f"ablate.choice.{k}": v for k, v in choices.items()}}
     name = f"{choices.get('variant', 'custom')}-seed{app.seed}"
-    if not app.force and (done := tracking.finished_run(store, chash)):
+    run_file = out_dir / "mlflow_run_id"  # a requeued or restarted job finds its run here and resumes it
+    resume = run_file.read_text().strip() if run_file.exists() and rank == 0 else None
+    status = tracking.run_status(store, resume) if resume else None
+    if status is None:
+        resume = None  # no earlier run of this job (or one of another store, or deleted): start a new one
+    if status == "FINISHED":  # requeued after it had finished
+        done = resume
+    else:
+        done = None if resume or app.force or rank > 0 else tracking.finished_run(store, chash)
+    if app.trainer.world_size > 1:
+        done = share(done)
+    if rank > 0:
+        return None if done else _train(app, out_dir, None, False)
+    if done and done == resume:
+        log.info("run %s of this job is FINISHED already", resume)
+        return None
+    if done:
         log.info("skip %s seed %s: run %s with the same config (hash %s) is FINISHED; force=true retrains",
                  choices.get("variant"), app.seed, done, chash)
         if parent:  # this sweep's report still shows the job: a child that points at the run it reuses
             tracking.reuse_run(store, done, name, {**tags, "ablate.reused_run": done}, parent)
         return None
-    out_dir = Path(hc.runtime.output_dir)
-    with tracking.job_run(store, name, tags, parent, app.tracking.flush_every) as run:
-        run.log_params(flatten(resolved))
-        run.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
-        # a sweep's launcher built the base config's data already; a job's own processes would nest pools
-        paths = build_all(app.world, app.raster, app.data, progress=False,
-                          workers=1 if hc.mode == RunMode.MULTIRUN else None)
-        ds = {s: DrivingDataset(p, app.data.past_dropout if s == "train" else 0.0, app.seed) for s, p in paths.items()}
-        seed_everything(app.seed, app.trainer.threads)
-        model = build_model(app.model, app.raster, app.world)
+    with tracking.job_run(store, name, tags, parent, app.tracking.flush_every, resume=resume) as run:
+        if resume:
+            log.info("resuming run %s from %s", resume, out_dir)
+        else:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            run_file.write_text(run.run_id + "\n")
+            run.log_params(flatten(resolved))
+            run.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
+        return _train(app, out_dir, run, hc.mode == RunMode.MULTIRUN)
+
+
+def _train(app, out_dir: Path, run, multirun: bool) -> dict[str, float]:
+    """Data, model, fit (resuming from the job's snapshot if there is one), checkpoint, interpretability."""
+    from ablate.data import build_all
+    from ablate.data.dataset import DrivingDataset
+    from ablate.engine import MemoryTracker, fit, seed_everything
+    from ablate.models import build_model
+
+    # a sweep's launcher built the base config's data already; a job's own processes would nest pools
+    paths = build_all(app.world, app.raster, app.data, progress=False, workers=1 if multirun else None)
+    ds = {s: DrivingDataset(p, app.data.past_dropout if s == "train" else 0.0, app.seed) for s, p in paths.items()}
+    seed_everything(app.seed, app.trainer.threads)
+    model = build_model(app.model, app.raster, app.world)
+    if run is not None:
         run.log_params({"model.parameters": sum(p.numel() for p in model.parameters())})
-        ckpt = out_dir / "model.pt"
-        final = fit(model, ds["train"], ds["val"], ds["test"], replace(app.trainer, seed=app.seed), app.optim, app.loss,
-                    run, app.world.dt_s, ckpt)
-        run.log_artifact(ckpt, "checkpoint")
-        if app.interpret.enabled and app.model.attention != "none":
-            final.update(_interpret(run, model, app, ds["test"], out_dir / "interpret"))
+    ckpt = out_dir / "model.pt"
+    final = fit(model, ds["train"], ds["val"], ds["test"], replace(app.trainer, seed=app.seed), app.optim, app.loss,
+                run if run is not None else MemoryTracker(), app.world.dt_s, ckpt if run is not None else None,
+                out_dir / "snapshot.pt")
+    if run is None:
+        return final
+    run.log_artifact(ckpt, "checkpoint")
+    if app.interpret.enabled and app.model.attention != "none":
+        final.update(_interpret(run, model.cpu(), app, ds["test"], out_dir / "interpret"))
     return final
 
 
@@ -97,7 +132,7 @@ def _app(cfg: DictConfig) -> None:
 
     try:
         run_job(cfg)
-    except (ConfigError, TrackingError, NonFiniteLoss, OSError) as err:
+    except (ConfigError, TrackingError, NonFiniteLoss, OSError, ValueError) as err:
         if HydraConfig.get().mode == RunMode.MULTIRUN:
             # the run is FAILED with its traceback; the sweep goes on and its report lists the failure
             log.error("job %s failed: %s", HydraConfig.get().job.num, err)
@@ -129,7 +164,8 @@ def preflight(argv: list[str]) -> None:
             key, values = o.split("=", 1)
             for v in values.split(","):
                 load(base + [f"{key}={v}"])
-        open_store(app.tracking)
+        if int(os.environ.get("RANK", "0")) == 0:  # under torchrun only rank 0 uses the store
+            open_store(app.tracking)
     except (ConfigError, TrackingError) as err:
         print(f"ablate-train: error: {err}", file=sys.stderr)
         sys.exit(2)

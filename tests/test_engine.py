@@ -114,3 +114,55 @@ def test_bad_trainer_and_optim_config():
 def test_bad_loss_weight():
     with pytest.raises(ValueError, match="loss.collision must be a finite weight"):
         LossWeights(collision=-1.0)
+
+
+class _Stop(Exception):
+    pass
+
+
+class _StopAt(MemoryTracker):
+    """A job killed between steps: the tracker raises when step `at` starts logging."""
+
+    def __init__(self, at: int) -> None:
+        super().__init__()
+        self.at = at
+
+    def log_metrics(self, values, step):
+        if step == self.at:
+            raise _Stop()
+        super().log_metrics(values, step)
+
+
+def test_a_killed_fit_resumes_from_its_snapshot_to_the_same_weights(data, tmp_path):
+    cfg = TrainerConfig(steps=7, batch_size=4, eval_every=100, snapshot_every=3)
+    args = (data["train"], data["val"], data["test"], cfg, OptimConfig(), LossWeights())
+    seed_everything(0, 2)
+    straight = _model("B")
+    fit(straight, *args, MemoryTracker(), 0.2, None, tmp_path / "straight.pt")
+    seed_everything(0, 2)
+    killed = _model("B")
+    with pytest.raises(_Stop):
+        fit(killed, *args, _StopAt(5), 0.2, None, tmp_path / "snap.pt")
+    assert (tmp_path / "snap.pt").exists()
+    seed_everything(0, 2)
+    resumed = _model("B")  # a fresh process: new weights, then the snapshot of step 3
+    tracker = MemoryTracker()
+    fit(resumed, *args, tracker, 0.2, None, tmp_path / "snap.pt")
+    assert [s for s, v in tracker.history if "train/loss" in v] == [4, 5, 6, 7]
+    for (k, a), b in zip(straight.state_dict().items(), resumed.state_dict().values()):
+        assert torch.allclose(a, b, atol=1e-6), k
+
+
+def test_a_corrupt_snapshot_is_reported_in_one_line(data, tmp_path):
+    (tmp_path / "snap.pt").write_bytes(b"not a snapshot")
+    cfg = TrainerConfig(steps=2, batch_size=4, eval_every=100, snapshot_every=1)
+    with pytest.raises(OSError, match=r"snapshot .*snap.pt is unreadable .*; delete it to start this job over"):
+        fit(_model("A"), data["train"], data["val"], data["test"], cfg, OptimConfig(), LossWeights(), MemoryTracker(),
+            0.2, None, tmp_path / "snap.pt")
+
+
+def test_bf16_is_refused_on_the_cpu():
+    with pytest.raises(ValueError, match="bf16 is for GPUs"):
+        TrainerConfig(precision="bf16", device="cpu")
+    with pytest.raises(ValueError, match="must split evenly"):
+        TrainerConfig(batch_size=5, devices=2)
