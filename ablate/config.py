@@ -19,6 +19,7 @@ from ablate.interpret.config import InterpretConfig
 from ablate.losses import LossWeights
 from ablate.models.config import ModelConfig
 from ablate.raster import RasterConfig
+import ablate.sweep.launchers  # noqa: F401  (launcher configs, the Ray attach workaround)
 from ablate.tracking import TrackingConfig
 from ablate.world import WorldConfig
 
