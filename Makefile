@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: env system-deps smoke ui test bench clean
+.PHONY: env system-deps services smoke ui server test bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -23,11 +23,19 @@ smoke: env
 ui: env
 	$(BIN)/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/runs/mlflow.db --host 127.0.0.1 --port 5000
 
-# The Debian packages the tests drive for real (a headless Chromium), installed when missing.
+# The MLflow tracking server on PostgreSQL (scripts/mlflow-server.sh; ABLATE_DB_URI etc. configure it).
+server: env
+	BIN=$(BIN) bash scripts/mlflow-server.sh
+
+# What the tests drive for real: Chromium, PostgreSQL, SLURM (Debian packages, installed when missing),
+# then PostgreSQL and a single-node SLURM cluster started (as root).
 system-deps:
 	bash scripts/system-deps.sh
 
-test: env system-deps
+services: system-deps
+	bash scripts/services.sh
+
+test: env services
 	$(BIN)/python -m pytest -q
 
 bench: env

@@ -42,7 +42,7 @@ def run_job(cfg: DictConfig) -> dict[str, float] | None:
         rank = init_distributed(app.trainer, hc.mode == RunMode.MULTIRUN)
         out_dir = Path(share(str(out_dir)))  # every rank uses rank 0's folder: one snapshot, one run id
     store = tracking.open_store(app.tracking) if rank == 0 else None  # only rank 0 talks to MLflow and writes files
-    parent = os.environ.get(PARENT_ENV) if hc.mode == RunMode.MULTIRUN else None
+    parent = _parent(hc) if hc.mode == RunMode.MULTIRUN else None
     tags = {"ablate.variant": choices.get("variant", "custom"), "ablate.seed": str(app.seed), "ablate.config_hash": chash,
             "ablate.git_commit": git_commit(), **{f"ablate.choice.{k}": v for k, v in choices.items()}}
     name = f"{choices.get('variant', 'custom')}-seed{app.seed}"
@@ -77,6 +77,15 @@ def run_job(cfg: DictConfig) -> dict[str, float] | None:
             run.log_params(flatten(resolved))
             run.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
         return _train(app, out_dir, run, hc.mode == RunMode.MULTIRUN)
+
+
+def _parent(hc) -> str | None:
+    """The sweep's parent run: from the environment the launcher passed on, else from the sweep folder (workers
+    that a running cluster started, such as Ray's, inherit nothing from the process that launched the sweep)."""
+    if parent := os.environ.get(PARENT_ENV):
+        return parent
+    f = Path(hc.sweep.dir) / "parent_run_id"
+    return f.read_text().strip() if f.exists() else None
 
 
 def _train(app, out_dir: Path, run, multirun: bool) -> dict[str, float]:
@@ -182,7 +191,10 @@ def main() -> None:
         if parent and os.environ.get("ABLATE_REPORTED") != parent:
             from ablate.sweep.callbacks import finish_sweep
 
-            finish_sweep(load(_overrides(argv)).tracking, parent)
+            try:
+                finish_sweep(load([o for o in _overrides(argv) if "," not in o]).tracking, parent)
+            except Exception as err:  # never mask what stopped Hydra
+                log.error("could not write the sweep's report: %s", err)
 
 
 if __name__ == "__main__":

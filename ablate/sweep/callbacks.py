@@ -38,6 +38,9 @@ class SweepCallback(Callback):
         sweep_dir.mkdir(parents=True, exist_ok=True)
         (sweep_dir / "parent_run_id").write_text(parent + "\n")
         log.info("sweep parent run %s in %s", parent, store.uri)
+        from ablate.sweep.launchers import attach_ray
+
+        attach_ray(config)
         try:  # the data every job shares, built once here on every core (jobs that sweep the data build their own)
             from ablate.config import to_object
             from ablate.data import build_all

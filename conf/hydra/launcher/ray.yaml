@@ -1,7 +1,6 @@
 # Ray (hydra-ray-launcher, pip install -e '.[ray]'): `hydra/launcher=ray` starts Ray on this machine;
-# `hydra.launcher.ray.init.address=HEAD:6379` (or auto) attaches to a running cluster (see ablate/sweep/launchers.py
-# for the 1.2.2 attach workaround).
-_target_: ablate.sweep.launchers.RayLauncher
+# `hydra.launcher.ray.init.address=HEAD:6379` (or auto) attaches to a running cluster (ablate/sweep/launchers.py
+# works around 1.2.2's attach bug).
 ray:
   init:
     address: null
