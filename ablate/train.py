@@ -123,7 +123,8 @@ def _interpret(run, model, app, test_ds, out: Path) -> dict[str, float]:
     from ablate.interpret import interpret
 
     try:
-        scores = interpret(model, split_world(app.world, app.data, "test"), app.raster, app.interpret, test_ds, out)
+        scores = interpret(model, split_world(app.world, app.data, "test"), app.raster, app.interpret, test_ds, out,
+                           Path(app.data.root) / "interpret")
     except Exception as err:
         log.exception("the interpretability pass failed: %s", err)
         run.set_tag("ablate.interpret_error", f"{err.__class__.__name__}: {err}"[:5000])

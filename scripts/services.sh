@@ -15,6 +15,8 @@ start_postgres() {
   pg_lsclusters -h | grep -q "^$ver main .* online" || pg_ctlcluster "$ver" main start
   su postgres -c "psql -qtAc \"SELECT 1 FROM pg_roles WHERE rolname = 'ablate'\"" | grep -q 1 ||
     su postgres -c "psql -qc \"CREATE ROLE ablate LOGIN CREATEDB PASSWORD 'ablate'\""
+  su postgres -c "psql -qtAc \"SELECT 1 FROM pg_database WHERE datname = 'ablate'\"" | grep -q 1 ||
+    su postgres -c "createdb -O ablate ablate"
   echo "services: PostgreSQL $ver on 127.0.0.1:5432 (role ablate, password ablate)"
 }
 

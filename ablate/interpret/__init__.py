@@ -11,11 +11,14 @@ from ablate.interpret.config import InterpretConfig
 __all__ = ["InterpretConfig", "interpret"]
 
 
-def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | str) -> dict[str, float]:
+def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | str,
+              cache: Path | str | None = None) -> dict[str, float]:
     """Write every artifact under `out` for a model with attention; the counterfactual scores (test.cf_*)
-    and the pass's own wall time are returned for logging."""
+    and the pass's own wall time are returned for logging. `cache`: a folder where the scenes (the same for
+    every variant) are kept after the first variant simulated and rendered them."""
     from ablate.interpret.artifacts import Painter, episodes, panel
     from ablate.interpret.counterfactual import counterfactuals
+    from ablate.interpret.scenes import scenes
     from ablate.interpret.testsplit import failures, histogram, scan
 
     if model.cfg.attention == "none":
@@ -24,11 +27,12 @@ def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | s
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paint = Painter(raster, model.grid.stride, cfg.tile_px)
-    panel(model, world, raster, cfg, paint, out)
-    episodes(model, world, raster, cfg, paint, out)
     meta = test_ds.meta()
+    groups = scenes(world, raster, cfg, meta, cache)
+    panel(model, groups["panel"], len(world.kinds), paint, out)
+    episodes(model, [groups[f"drive{e}"] for e in range(cfg.episodes)], cfg.strip_every, world.dt_s, paint, out)
     res = scan(model, test_ds, model.grid.stride)
     histogram(res, out, f"attention weights over {len(meta)} test scenes")
     failures(res, test_ds, meta, cfg.failures, paint, out)
-    _, summary = counterfactuals(model, world, raster, cfg, paint, meta, out)
+    _, summary = counterfactuals(model, groups["pairs"], cfg.pairs_shown, paint, out)
     return {**summary, "time.interpret_s": time.perf_counter() - t0}

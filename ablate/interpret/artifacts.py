@@ -13,36 +13,18 @@ counterfactual scores, written to a folder (the caller logs it to the run).
 from __future__ import annotations
 
 import json
-import math
-import time
-from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 
 from ablate import metrics
 from ablate.interpret import maps
-from ablate.interpret.config import InterpretConfig
+from ablate.interpret.scenes import Group, Sample
 from ablate.models.driver import Driver
-from ablate.raster import RasterConfig, Renderer, composite, ego_matrix, target_names
-from ablate.world import WorldConfig, episode, generate
-from ablate.world.scene import Scene
+from ablate.raster import RasterConfig, composite
 
 EXPERT_RGB, MODEL_RGB = (60, 220, 60), (255, 70, 70)
-REMOVABLE = ("vehicle", "parked_car", "pedestrian", "oncoming_vehicle")  # removed by id; traffic lights turn green
-EPISODE_KINDS = ("traffic_light", "lead_vehicle", "crosswalk", "stop_sign", "parked_cars", "unprotected_turn")
-
-
-@dataclass
-class Sample:
-    """One model input and what the pictures need of it."""
-
-    inputs: np.ndarray  # (C, H, W) uint8
-    cause: np.ndarray  # (H, W) bool, every cause
-    expert: np.ndarray  # (K, 2) ego-frame metres
-    caption: list[str]
 
 
 @torch.no_grad()
@@ -78,13 +60,6 @@ class Painter:
         return maps.label(img, s.caption + list(extra))
 
 
-def scene_sample(scene: Scene, raster: RasterConfig, caption: list[str], renderer: Renderer | None = None,
-                 index: int | None = None) -> Sample:
-    r = (renderer or Renderer(scene, raster)).render(index)
-    names = target_names(scene.cfg.future_steps)
-    return Sample(r.inputs, r.targets[names.index("cause")] > 127, r.ego_future[:, :2].copy(), caption)
-
-
 def cell_scores(alpha: np.ndarray, cause: np.ndarray, stride: int) -> dict[str, float]:
     """metrics.cause_scores for one map against a pixel mask (pooled to the grid as the losses pool it)."""
     c = torch.from_numpy(cause.astype(np.float32))[None, None]
@@ -92,33 +67,16 @@ def cell_scores(alpha: np.ndarray, cause: np.ndarray, stride: int) -> dict[str, 
     return {k: float(v[0]) for k, v in metrics.cause_scores(torch.from_numpy(alpha)[None], cov).items()}
 
 
-def footprint(scene: Scene, raster: RasterConfig, polygons) -> np.ndarray:
-    """World polygons -> an (H, W) bool mask of the scene's current frame."""
-    m = ego_matrix(scene.ego_pose, raster)
-    mask = np.zeros((raster.size_px, raster.size_px), np.uint8)
-    for p in polygons:
-        cv2.fillPoly(mask, [np.round(p @ m[:2, :2].T + m[:2, 2]).astype(np.int32)], 1)
-    return mask.astype(bool)
-
-
 def _json(path: Path, obj) -> None:
     path.write_text(json.dumps(obj, indent=1, default=float))
 
 
-def panel(model: Driver, world: WorldConfig, raster: RasterConfig, cfg: InterpretConfig, paint: Painter,
-          out: Path) -> list[dict]:
-    """The fixed panel: per_kind seeded scenes of every configured kind, the same for every variant."""
+def panel(model: Driver, g: Group, cols: int, paint: Painter, out: Path) -> list[dict]:
+    """The fixed panel's overlays, one file each, and the galleries."""
     (out / "panel").mkdir(parents=True, exist_ok=True)
-    samples, rows = [], []
-    for j in range(cfg.per_kind):
-        for i, kind in enumerate(world.kinds):
-            sc = generate(cfg.panel_seed + 100 * j + i, world, kind)
-            causes = sorted({c.kind for c in sc.causes})
-            samples.append(scene_sample(sc, raster, [f"{kind} / {sc.mode}", f"seed {sc.seed}: {', '.join(causes)}"]))
-            rows.append({"seed": sc.seed, "kind": kind, "mode": sc.mode, "causes": causes})
-    res = forward(model, np.stack([s.inputs for s in samples]))
-    tiles, object_tiles = [], []
-    for k, (s, row) in enumerate(zip(samples, rows)):
+    res = forward(model, g.inputs)
+    tiles, object_tiles, rows = [], [], [dict(r) for r in g.rows]
+    for k, (s, row) in enumerate(zip(g.samples, rows)):
         a = res["attention"][k]
         sc = cell_scores(a, s.cause, paint.stride)
         ade = float(np.linalg.norm(res["waypoints"][k] - s.expert, axis=-1).mean())
@@ -132,7 +90,6 @@ def panel(model: Driver, world: WorldConfig, raster: RasterConfig, cfg: Interpre
             row["object_file"] = f"panel/{k:02d}-{row['kind']}-objects.png"
             row.update({f"object_{n}": v for n, v in so.items()})
             maps.write_png(out / row["object_file"], object_tiles[-1])
-    cols = len(world.kinds)
     maps.write_png(out / "gallery.png", maps.grid(tiles, cols))
     if object_tiles:
         maps.write_png(out / "gallery_objects.png", maps.grid(object_tiles, cols))
@@ -140,38 +97,23 @@ def panel(model: Driver, world: WorldConfig, raster: RasterConfig, cfg: Interpre
     return rows
 
 
-def episodes(model: Driver, world: WorldConfig, raster: RasterConfig, cfg: InterpretConfig, paint: Painter,
-             out: Path) -> list[dict]:
+def episodes(model: Driver, drives: list[Group], strip_every: int, dt_s: float, paint: Painter, out: Path) -> list[dict]:
     """Attention along drives (the paper's Fig. 8): a strip of every strip_every-th frame and a GIF of all."""
     from PIL import Image
 
-    kinds = [k for k in EPISODE_KINDS if k in world.kinds] or list(world.kinds)
     rows = []
-    for e in range(cfg.episodes):
-        kind = kinds[e % len(kinds)]
-        sc = episode(cfg.panel_seed + 50 + e, world, cfg.episode_s, kind)
-        frames = list(sc.frames)
-        rend = Renderer(sc, raster, frames)
-        samples = [scene_sample(sc, raster, [f"t = {sc.sim.times[f]:+.1f} s"], rend, f) for f in frames]
-        res = forward(model, np.stack([s.inputs for s in samples]))
-        tiles = [paint.tile(s, res["attention"][k], res["waypoints"][k]) for k, s in enumerate(samples)]
-        name = f"episode-{e:02d}-{kind}"
-        strip = tiles[:: cfg.strip_every]
-        maps.write_png(out / f"{name}.png", maps.label(maps.grid(strip, len(strip)), [f"{kind} / {sc.mode}, seed {sc.seed}"]))
-        Image.fromarray(tiles[0]).save(out / f"{name}.gif", save_all=True, append_images=[Image.fromarray(t) for t in tiles[1:]],
-                                       duration=int(world.dt_s * 1000), loop=0)
-        ent = [float(metrics.entropy(torch.from_numpy(res["attention"][k])[None])[1]) for k in range(len(frames))]
-        rows.append({"seed": sc.seed, "kind": kind, "mode": sc.mode, "png": f"{name}.png", "gif": f"{name}.gif",
-                     "frames": len(frames), "entropy_norm": ent})
+    for e, g in enumerate(drives):
+        row = dict(g.rows[0])
+        res = forward(model, g.inputs)
+        tiles = [paint.tile(s, res["attention"][k], res["waypoints"][k]) for k, s in enumerate(g.samples)]
+        name = f"episode-{e:02d}-{row['kind']}"
+        strip = tiles[::strip_every]
+        title = [f"{row['kind']} / {row['mode']}, seed {row['seed']}"]
+        maps.write_png(out / f"{name}.png", maps.label(maps.grid(strip, len(strip)), title))
+        Image.fromarray(tiles[0]).save(out / f"{name}.gif", save_all=True, duration=int(dt_s * 1000), loop=0,
+                                       append_images=[Image.fromarray(t) for t in tiles[1:]])
+        ent = metrics.entropy(torch.from_numpy(res["attention"]))[1]
+        row.update(png=f"{name}.png", gif=f"{name}.gif", entropy_norm=[float(x) for x in ent])
+        rows.append(row)
     _json(out / "episodes.json", rows)
     return rows
-
-
-def _change(meta: dict) -> tuple[dict, str] | None:
-    """The counterfactual a test scene gets: its first removable cause removed, or its red light turned green."""
-    for c in meta["causes"]:
-        if c["kind"] in REMOVABLE:
-            return {"remove": [c["object_id"]]}, f"without {c['kind'].replace('_', ' ')} {c['object_id']}"
-        if c["kind"] == "traffic_light":
-            return {"light": "green"}, f"light {c['object_id']} green"
-    return None

@@ -14,46 +14,31 @@ from pathlib import Path
 import numpy as np
 
 from ablate.interpret import maps
-from ablate.interpret.artifacts import Painter, _change, _json, cell_scores, footprint, forward, scene_sample
-from ablate.interpret.config import InterpretConfig
+from ablate.interpret.artifacts import Painter, _json, cell_scores, forward
+from ablate.interpret.scenes import Group
 from ablate.models.driver import Driver
-from ablate.raster import RasterConfig
-from ablate.world import WorldConfig, generate
 
 
 def _mean_dist(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(a - b, axis=-1).mean())
 
 
-def counterfactuals(model: Driver, world: WorldConfig, raster: RasterConfig, cfg: InterpretConfig, paint: Painter,
-                    test_meta: list[dict], out: Path) -> tuple[list[dict], dict[str, float]]:
-    chosen = [(m, ch) for m in test_meta if (ch := _change(m))][: cfg.counterfactuals]
-    if not chosen:
+def counterfactuals(model: Driver, g: Group, shown: int, paint: Painter, out: Path) -> tuple[list[dict], dict[str, float]]:
+    if not g.rows:
         _json(out / "counterfactual.json", {"pairs": [], "summary": {}})
         return [], {}
     (out / "counterfactual").mkdir(parents=True, exist_ok=True)
-    pairs, samples, masks = [], [], []
-    for meta, (change, what) in chosen:
-        sc = generate(meta["seed"], world)
-        cf = sc.counterfactual(**change)
-        head = f"{meta['kind']}, seed {meta['seed']}"
-        samples += [scene_sample(sc, raster, [head, "as it happened"]), scene_sample(cf, raster, [head, what])]
-        if "remove" in change:
-            polys = next(c.polygons for c in sc.causes if c.object_id == change["remove"][0] and c.kind != "traffic_light")
-        else:
-            polys = [p for c in sc.causes if c.kind == "traffic_light" for p in c.polygons]
-        masks.append(footprint(sc, raster, polys))
-        pairs.append({"seed": meta["seed"], "kind": meta["kind"], "change": what})
-    res = forward(model, np.stack([s.inputs for s in samples]))
+    samples, pairs = g.samples, [dict(r) for r in g.rows]
+    res = forward(model, g.inputs)
     a, wp = res["attention"], res["waypoints"]
     tiles = []
-    for k, (row, mask) in enumerate(zip(pairs, masks)):
+    for k, (row, mask) in enumerate(zip(pairs, g.masks)):
         i, j = 2 * k, 2 * k + 1
         before, after = cell_scores(a[i], mask, paint.stride), cell_scores(a[j], mask, paint.stride)
         row.update(jsd=maps.jsd(a[i], a[j]), mass_before=before["cause_mass"], mass_after=after["cause_mass"],
                    mass_left=before["cause_mass"] - after["cause_mass"], traj_change_m=_mean_dist(wp[i], wp[j]),
                    expert_change_m=_mean_dist(samples[i].expert, samples[j].expert))
-        if k < cfg.pairs_shown:
+        if k < shown:
             note = [f"JSD {row['jsd']:.3f}  mass left {row['mass_left']:+.3f}", f"model moved {row['traj_change_m']:.2f} m"]
             pair = [paint.tile(samples[i], a[i], wp[i], note[:1]), paint.tile(samples[j], a[j], wp[j], note[1:])]
             row["files"] = [f"counterfactual/{k:02d}-a.png", f"counterfactual/{k:02d}-b.png"]
@@ -63,6 +48,7 @@ def counterfactuals(model: Driver, world: WorldConfig, raster: RasterConfig, cfg
     keys = ("jsd", "mass_left", "traj_change_m", "expert_change_m")
     summary = {f"test.cf_{k}": float(np.nanmean([p[k] for p in pairs])) for k in keys}
     summary["test.cf_pairs"] = float(len(pairs))
-    maps.write_png(out / "counterfactual.png", maps.grid(tiles, 2 * min(3, len(tiles) // 2 or 1)))
+    if tiles:
+        maps.write_png(out / "counterfactual.png", maps.grid(tiles, 2 * min(3, len(tiles) // 2)))
     _json(out / "counterfactual.json", {"pairs": pairs, "summary": summary})
     return pairs, summary

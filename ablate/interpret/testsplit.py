@@ -13,7 +13,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ablate.interpret import maps  # noqa: E402
-from ablate.interpret.artifacts import Painter, Sample, _json, cell_scores, forward  # noqa: E402
+from ablate.interpret.artifacts import Painter, _json, cell_scores, forward  # noqa: E402
+from ablate.interpret.scenes import Sample  # noqa: E402
 from ablate.raster import target_names  # noqa: E402
 
 BINS = np.linspace(-4, 2, 49)  # log10(l * alpha): 0 is uniform

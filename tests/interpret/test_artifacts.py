@@ -28,11 +28,12 @@ def test_split(tmp_path_factory):
 @pytest.fixture(scope="module")
 def runs(test_split, tmp_path_factory):
     app, world, ds = test_split
-    out = {}
+    out, cache = {}, tmp_path_factory.mktemp("scenes")
     for v in ("B", "F"):
         model = build_model(load([f"variant={v}", "model/feature_net=debug"]).model, app.raster, app.world)
         folder = tmp_path_factory.mktemp(v)
-        out[v] = folder, interpret(model, world, app.raster, CFG, ds, folder)
+        out[v] = folder, interpret(model, world, app.raster, CFG, ds, folder, cache)
+    out["cache"] = cache
     return out
 
 
@@ -40,8 +41,12 @@ def _images(folder):
     return sorted(p for p in folder.rglob("*") if p.suffix in (".png", ".gif"))
 
 
+def _variants(runs):
+    return {v: r for v, r in runs.items() if v != "cache"}
+
+
 def test_every_artifact_is_written_and_opens(runs):
-    for v, (folder, _) in runs.items():
+    for v, (folder, _) in _variants(runs).items():
         for name in ("gallery.png", "histogram.png", "counterfactual.png", "failures.png", "panel.json",
                      "histogram.json", "episodes.json", "counterfactual.json", "failures.json"):
             assert (folder / name).is_file(), (v, name)
@@ -57,7 +62,7 @@ def test_every_artifact_is_written_and_opens(runs):
 
 def test_the_panel_is_the_same_scenes_for_every_variant_and_covers_every_kind(runs, test_split):
     app = test_split[0]
-    panels = {v: json.loads((f / "panel.json").read_text()) for v, (f, _) in runs.items()}
+    panels = {v: json.loads((f / "panel.json").read_text()) for v, (f, _) in _variants(runs).items()}
     keys = {v: [(r["seed"], r["kind"], r["mode"]) for r in p] for v, p in panels.items()}
     assert keys["B"] == keys["F"]
     assert [k for _, k, _ in keys["B"]] == list(app.world.kinds)
@@ -65,7 +70,7 @@ def test_the_panel_is_the_same_scenes_for_every_variant_and_covers_every_kind(ru
 
 
 def test_counterfactual_scores_are_logged_and_bounded(runs):
-    for v, (folder, scores) in runs.items():
+    for v, (folder, scores) in _variants(runs).items():
         assert 1 <= scores["test.cf_pairs"] <= CFG.counterfactuals
         assert 0.0 <= scores["test.cf_jsd"] <= 1.0
         assert math.isfinite(scores["test.cf_traj_change_m"]) and scores["test.cf_expert_change_m"] >= 0
@@ -79,3 +84,18 @@ def test_a_model_without_attention_is_refused(test_split, tmp_path):
     model = build_model(load(["variant=A", "model/feature_net=debug"]).model, app.raster, app.world)
     with pytest.raises(ValueError, match="no attention to interpret"):
         interpret(model, world, app.raster, CFG, ds, tmp_path)
+
+
+def test_the_scenes_are_made_once_and_a_damaged_cache_is_rebuilt(runs, test_split, caplog):
+    from ablate.interpret.scenes import scenes
+
+    app, world, ds = test_split
+    files = list(runs["cache"].glob("scenes-*.npz"))
+    assert len(files) == 1  # B made them, F reused them
+    first = scenes(world, app.raster, CFG, ds.meta(), runs["cache"])
+    files[0].write_bytes(b"damaged")
+    again = scenes(world, app.raster, CFG, ds.meta(), runs["cache"])
+    assert "unreadable" in caplog.text and "rebuilding" in caplog.text
+    for name in first:
+        assert first[name].rows == again[name].rows
+        assert all((a.inputs == b.inputs).all() for a, b in zip(first[name].samples, again[name].samples))
