@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -122,6 +123,7 @@ def _interpret(run, model, app, test_ds, out: Path) -> dict[str, float]:
     from ablate.data.cache import split_world
     from ablate.interpret import interpret
 
+    t0 = time.perf_counter()
     try:
         scores = interpret(model, split_world(app.world, app.data, "test"), app.raster, app.interpret, test_ds, out,
                            Path(app.data.root) / "interpret")
@@ -130,8 +132,9 @@ def _interpret(run, model, app, test_ds, out: Path) -> dict[str, float]:
         run.set_tag("ablate.interpret_error", f"{err.__class__.__name__}: {err}"[:5000])
         run.log_text("".join(traceback.format_exception(err)), "interpret_traceback.txt")
         return {}
-    run.log_metrics(scores, app.trainer.steps)
     run.log_artifacts(out, "interpret")
+    scores["time.interpret_s"] = time.perf_counter() - t0  # drawing, writing and logging included
+    run.log_metrics(scores, app.trainer.steps)
     return scores
 
 

@@ -3,7 +3,6 @@ time, counterfactual pairs and failure cases; `interpret` writes them all and re
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 from ablate.interpret.config import InterpretConfig
@@ -14,7 +13,7 @@ __all__ = ["InterpretConfig", "interpret"]
 def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | str,
               cache: Path | str | None = None) -> dict[str, float]:
     """Write every artifact under `out` for a model with attention; the counterfactual scores (test.cf_*)
-    and the pass's own wall time are returned for logging. `cache`: a folder where the scenes (the same for
+    are returned for logging. `cache`: a folder where the scenes (the same for
     every variant) are kept after the first variant simulated and rendered them."""
     from ablate.interpret.artifacts import Painter, episodes, panel
     from ablate.interpret.counterfactual import counterfactuals
@@ -23,7 +22,6 @@ def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | s
 
     if model.cfg.attention == "none":
         raise ValueError("this model has no attention to interpret; interpret runs for variants B-F")
-    t0 = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paint = Painter(raster, model.grid.stride, cfg.tile_px)
@@ -35,4 +33,4 @@ def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | s
     histogram(res, out, f"attention weights over {len(meta)} test scenes")
     failures(res, test_ds, meta, cfg.failures, paint, out)
     _, summary = counterfactuals(model, groups["pairs"], cfg.pairs_shown, paint, out)
-    return {**summary, "time.interpret_s": time.perf_counter() - t0}
+    return summary

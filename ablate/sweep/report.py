@@ -220,9 +220,13 @@ def write_report(store, parent_id: str, out_root: Path, html: bool = True) -> Re
     if rep.rows:
         bar_chart(rep, rep.paths["png"])
     if html:
+        import time
+
         from ablate.sweep.html import write_html
 
+        t0 = time.perf_counter()
         rep.paths["html"] = write_html(store, rep, parent_id, out)
+        store.client.log_metric(parent_id, "time.report_html_s", time.perf_counter() - t0)
     for p in rep.paths.values():
         if p.exists():
             store.client.log_artifact(parent_id, str(p), "report")
