@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: env system-deps services smoke ui server test bench clean
+.PHONY: env system-deps services smoke ui server test bench bench-launchers clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -41,6 +41,11 @@ test: env services
 bench: env
 	$(BIN)/python benchmarks/world_data.py
 	$(BIN)/python benchmarks/models.py
+	$(BIN)/python benchmarks/interpret.py
+
+# Launchers and the tracking server need the engines: run as root, like `make test`.
+bench-launchers: env services
+	$(BIN)/python benchmarks/launchers.py
 
 clean:
 	rm -rf runs/cache runs/preview runs/sweeps runs/hydra runs/reports
