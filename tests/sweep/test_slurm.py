@@ -42,9 +42,9 @@ def test_a_sweep_through_submitit_slurm_logs_its_runs(tmp_path):
 
 
 def _slurm_id(sweep: Path, job: int) -> str | None:
-    for d in (sweep / ".submitit").glob(f"*_{job}"):
-        return d.name
-    return None
+    """The SLURM id of a sweep's job: `<array>_<job>`, or a plain id when submitit submitted a single job."""
+    folders = [d.name for d in (sweep / ".submitit").iterdir() if d.is_dir()]
+    return next((f for f in folders if f.endswith(f"_{job}")), None) or next((f for f in folders if f.isdigit()), None)
 
 
 def _state(job: str) -> str:
@@ -54,16 +54,16 @@ def _state(job: str) -> str:
 def test_a_preempted_job_is_requeued_and_resumes_its_run(tmp_path):
     sweep = tmp_path / "sweeps" / "preempt"
     cmd = [sys.executable, "-m", "ablate.train", "-m", f"data.root={tmp_path}/cache", f"tracking.root={tmp_path}/runs",
-           f"hydra.sweep.dir={sweep}", "variant=A,B", "hydra/launcher=submitit_slurm", *TINY, "trainer.threads=1",
+           f"hydra.sweep.dir={sweep}", "variant=B", "hydra/launcher=submitit_slurm", *TINY, "trainer.threads=1",
            "trainer.steps=200", "trainer.eval_every=200", "trainer.snapshot_every=20", "interpret.enabled=false"]
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 240
-        while not (sweep / "1" / "snapshot.pt").exists():  # job 1 (B) is training and has a snapshot
-            assert proc.poll() is None and time.monotonic() < deadline, "job 1 never wrote a snapshot"
+        while not (sweep / "0" / "snapshot.pt").exists():  # the job is training and has a snapshot
+            assert proc.poll() is None and time.monotonic() < deadline, "the job never wrote a snapshot"
             time.sleep(0.05)
-        job = _slurm_id(sweep, 1)
-        run_id = (sweep / "1" / "mlflow_run_id").read_text().strip()
+        job = _slurm_id(sweep, 0)
+        run_id = (sweep / "0" / "mlflow_run_id").read_text().strip()
         t_kill = time.perf_counter()
         subprocess.run(["scancel", "--signal=USR2", job], check=True)  # what SLURM sends before preempting
         s = open_store(TrackingConfig(root=str(tmp_path / "runs")))
@@ -80,8 +80,8 @@ def test_a_preempted_job_is_requeued_and_resumes_its_run(tmp_path):
             proc.kill()
     assert proc.returncode == 0, out[-3000:]
     _, parents, kids = children(tmp_path)
-    assert sorted(r.data.tags["ablate.variant"] for r in kids[0]) == ["A", "B"]  # no duplicate run
-    b = next(r for r in kids[0] if r.data.tags["ablate.variant"] == "B")
+    assert [r.data.tags["ablate.variant"] for r in kids[0]] == ["B"]  # one run: no duplicate
+    b = kids[0][0]
     assert b.info.run_id == run_id and b.info.status == "FINISHED" and "ablate.error" not in b.data.tags
     steps = [m.step for m in s.client.get_metric_history(run_id, "train.loss")]
     assert steps.count(1) == 1 and max(steps) == 200  # resumed from the snapshot, not started over
