@@ -60,14 +60,19 @@ class Painter:
         return maps.label(img, s.caption + list(extra))
 
 
-def cell_scores(alpha: np.ndarray, cause: np.ndarray, stride: int) -> dict[str, float]:
-    """metrics.cause_scores for one map against a pixel mask (pooled to the grid as the losses pool it)."""
-    c = torch.from_numpy(cause.astype(np.float32))[None, None]
+def batch_scores(alpha: np.ndarray, cause: np.ndarray, stride: int) -> dict[str, np.ndarray]:
+    """metrics.cause_scores for maps (N, h, w) against pixel masks (N, H, W), pooled to the grid as the losses pool them."""
+    c = torch.from_numpy(cause.astype(np.float32))[:, None]
     cov = torch.nn.functional.avg_pool2d(c, stride)[:, 0] if stride > 1 else c[:, 0]
-    return {k: float(v[0]) for k, v in metrics.cause_scores(torch.from_numpy(alpha)[None], cov).items()}
+    return {k: v.numpy() for k, v in metrics.cause_scores(torch.from_numpy(alpha), cov).items()}
 
 
-def _json(path: Path, obj) -> None:
+def cell_scores(alpha: np.ndarray, cause: np.ndarray, stride: int) -> dict[str, float]:
+    """batch_scores of one map (h, w) against one mask (H, W)."""
+    return {k: float(v[0]) for k, v in batch_scores(alpha[None], cause[None], stride).items()}
+
+
+def write_json(path: Path, obj) -> None:
     path.write_text(json.dumps(obj, indent=1, default=float))
 
 
@@ -93,7 +98,7 @@ def panel(model: Driver, g: Group, cols: int, paint: Painter, out: Path) -> list
     maps.write_png(out / "gallery.png", maps.grid(tiles, cols))
     if object_tiles:
         maps.write_png(out / "gallery_objects.png", maps.grid(object_tiles, cols))
-    _json(out / "panel.json", rows)
+    write_json(out / "panel.json", rows)
     return rows
 
 
@@ -115,5 +120,5 @@ def episodes(model: Driver, drives: list[Group], strip_every: int, dt_s: float, 
         ent = metrics.entropy(torch.from_numpy(res["attention"]))[1]
         row.update(png=f"{name}.png", gif=f"{name}.gif", entropy_norm=[float(x) for x in ent])
         rows.append(row)
-    _json(out / "episodes.json", rows)
+    write_json(out / "episodes.json", rows)
     return rows

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ablate.interpret import maps
-from ablate.interpret.artifacts import Painter, _json, cell_scores, forward
+from ablate.interpret.artifacts import Painter, write_json, cell_scores, forward
 from ablate.interpret.scenes import Group
 from ablate.models.driver import Driver
 
@@ -25,7 +25,7 @@ def _mean_dist(a: np.ndarray, b: np.ndarray) -> float:
 
 def counterfactuals(model: Driver, g: Group, shown: int, paint: Painter, out: Path) -> tuple[list[dict], dict[str, float]]:
     if not g.rows:
-        _json(out / "counterfactual.json", {"pairs": [], "summary": {}})
+        write_json(out / "counterfactual.json", {"pairs": [], "summary": {}})
         return [], {}
     (out / "counterfactual").mkdir(parents=True, exist_ok=True)
     samples, pairs = g.samples, [dict(r) for r in g.rows]
@@ -50,5 +50,5 @@ def counterfactuals(model: Driver, g: Group, shown: int, paint: Painter, out: Pa
     summary["test.cf_pairs"] = float(len(pairs))
     if tiles:
         maps.write_png(out / "counterfactual.png", maps.grid(tiles, 2 * min(3, len(tiles) // 2)))
-    _json(out / "counterfactual.json", {"pairs": pairs, "summary": summary})
+    write_json(out / "counterfactual.json", {"pairs": pairs, "summary": summary})
     return pairs, summary

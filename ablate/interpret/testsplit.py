@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ablate.interpret import maps  # noqa: E402
-from ablate.interpret.artifacts import Painter, _json, cell_scores, forward  # noqa: E402
+from ablate.interpret.artifacts import Painter, batch_scores, forward, write_json  # noqa: E402
 from ablate.interpret.scenes import Sample  # noqa: E402
 from ablate.raster import target_names  # noqa: E402
 
@@ -27,10 +27,7 @@ def scan(model, ds, stride: int) -> dict[str, np.ndarray]:
     res = forward(model, ds.arrays["inputs"])  # batches read from the memory map
     expert = np.asarray(ds.arrays["ego_future"])[..., :2]
     res["ade"] = np.linalg.norm(res["waypoints"] - expert, axis=-1).mean(-1)
-    causes = np.asarray(ds.arrays["targets"][:, idx]) > 127
-    scores = [cell_scores(a, c, stride) for a, c in zip(res["attention"], causes)]
-    for k in ("cause_mass", "cause_lift", "cause_hit"):
-        res[k] = np.array([s[k] for s in scores])
+    res.update(batch_scores(res["attention"], np.asarray(ds.arrays["targets"][:, idx]) > 127, stride))
     return res
 
 
@@ -56,7 +53,7 @@ def histogram(scan_res: dict[str, np.ndarray], out: Path, title: str) -> dict:
     fig.savefig(out / "histogram.png", dpi=120)
     plt.close(fig)
     summary = {"bins_log10": BINS.tolist(), **rows}
-    _json(out / "histogram.json", summary)
+    write_json(out / "histogram.json", summary)
     return summary
 
 
@@ -74,7 +71,7 @@ def failures(scan_res: dict[str, np.ndarray], ds, meta: list[dict], n: int, pain
         m = meta[i]
         s = Sample(np.asarray(ds.arrays["inputs"][i]), np.asarray(ds.arrays["targets"][i, names.index("cause")]) > 127,
                    np.asarray(ds.arrays["ego_future"][i, :, :2]), [f"{m['kind']} / {m['mode']}, seed {m['seed']}", why])
-        sc = cell_scores(scan_res["attention"][i], s.cause, paint.stride)
+        sc = {k: float(scan_res[k][i]) for k in ("cause_mass", "cause_lift", "cause_hit")}
         tiles.append(paint.tile(s, scan_res["attention"][i], scan_res["waypoints"][i],
                                 [f"mass {sc['cause_mass']:.3f}  ADE {ade[i]:.2f} m"]))
         row = {"index": i, "seed": m["seed"], "kind": m["kind"], "why": why, "ade": float(ade[i]), **sc,
@@ -83,5 +80,5 @@ def failures(scan_res: dict[str, np.ndarray], ds, meta: list[dict], n: int, pain
         rows.append(row)
     if tiles:
         maps.write_png(out / "failures.png", maps.grid(tiles, 3))
-    _json(out / "failures.json", rows)
+    write_json(out / "failures.json", rows)
     return rows

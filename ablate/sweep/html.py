@@ -181,7 +181,7 @@ def write_html(store, rep: Report, parent_id: str, out: Path) -> Path:
             "<h2>Object branch attention</h2>", _gallery(folders, "object_file"),
             "<h2>Attention over time</h2>", _section(folders, "episodes.json", _episodes),
             "<h2>Counterfactual pairs: the scene, and the scene without its cause</h2>",
-            _section(folders, "counterfactual.json", lambda f, d: _pairs(f, d)),
+            _section(folders, "counterfactual.json", _pairs),
             "<h2>Failure cases</h2>", _section(folders, "failures.json", _failures),
         ]
         if failed:
