@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import random
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator, Protocol
@@ -14,6 +15,7 @@ import torch
 
 from ablate import losses, metrics
 from ablate.losses import LossWeights
+from ablate.models import decode
 from ablate.models.driver import Driver, DriverOutput
 from ablate.raster.channels import target_names
 from ablate.world import KINDS
@@ -48,6 +50,9 @@ class TrainerConfig:
     # channels_last aborted or segfaulted the backward pass of torch 2.13.0's CPU build in 7 of 8 tries;
     # an option for GPUs, off by default
     channels_last: bool = False
+    # torch.compile of the training forward and backward (inductor); its cache persists under
+    # <data.root>/inductor, so a model shape is compiled once, not once per job
+    compile: bool = False
     device: str = "cpu"  # cpu | cuda | auto (cuda when there is one)
     precision: str = "32"  # 32 | bf16 (autocast, GPU only: on a CPU bf16 ran five times slower than fp32)
     snapshot_every: int = 100  # steps between resumable snapshots in the job's folder (0: none)
@@ -92,6 +97,7 @@ class OptimConfig:
     lr_decay_steps: int = 1000
     grad_clip: float = 10.0
     eps: float = 1e-8  # Adam's epsilon
+    warmup_steps: int = 0  # linear warm-up of the learning rate from lr / warmup_steps (0: none)
 
     def __post_init__(self) -> None:
         if not self.eps > 0:
@@ -102,6 +108,13 @@ class OptimConfig:
             raise ValueError(f"optim.lr_decay must lie in (0, 1], got {self.lr_decay}")
         if self.lr_decay_steps < 1 or self.grad_clip <= 0:
             raise ValueError("optim.lr_decay_steps must be >= 1 and optim.grad_clip > 0")
+        if self.warmup_steps < 0:
+            raise ValueError(f"optim.warmup_steps must be >= 0, got {self.warmup_steps}")
+
+    def factor(self, step: int) -> float:
+        """The learning rate's multiplier after `step` optimiser steps: warm-up, then exponential decay."""
+        warm = min(1.0, (step + 1) / self.warmup_steps) if self.warmup_steps else 1.0
+        return warm * self.lr_decay ** (step / self.lr_decay_steps)
 
 
 def seed_everything(seed: int, threads: int) -> torch.Generator:
@@ -130,12 +143,12 @@ def train_step(model: Driver, batch: dict[str, torch.Tensor], opt: torch.optim.O
     batch = {k: v.to(device, non_blocking=True) for k, v in batch.items()}
     model.train()
     with _autocast(device, precision):
-        out = model(_prepare(batch, channels_last))
+        out = model(_prepare(batch, channels_last), _speed(batch))
     out = _float(out)
-    loss, terms = losses.total(out, losses.targets(batch, core.grid, core.steps), weights)
+    loss, terms = losses.total(out, losses.targets(batch, core.grid, core.steps, weights.waypoint_sigma), weights)
     if not torch.isfinite(loss):
         bad = ", ".join(f"{k}={v.item():.3g}" for k, v in terms.items() if not torch.isfinite(v)) or "the weighted sum"
-        raise NonFiniteLoss(f"the loss became {loss.item()} at step {step} ({bad}); lower trainer.lr or check the data")
+        raise NonFiniteLoss(f"the loss became {loss.item()} at step {step} ({bad}); lower optim.lr or check the data")
     opt.zero_grad(set_to_none=True)
     loss.backward()
     torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
@@ -150,11 +163,16 @@ def _float(out: DriverOutput, device: torch.device | None = None) -> DriverOutpu
     return DriverOutput(**moved)
 
 
+DECISION_M = 1.0  # a sample is a decision when the expert's plan departs from constant velocity by more than this
+
+
 @torch.no_grad()
 def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_last: bool = False,
-             precision: str = "32") -> dict[str, float]:
+             precision: str = "32", samples: dict[str, np.ndarray] | None = None) -> dict[str, float]:
     """Every metric over a split: the model's and the constant-velocity baseline's ADE/FDE, collision,
-    off-road, attention entropy and the causal-attention scores, and the loss terms (computed on the CPU)."""
+    off-road, attention entropy and the causal-attention scores, the loss terms (computed on the CPU), and
+    the diagnostics of the decoder: per future step, per decoder, on decision samples and the rest, per
+    scenario kind. `samples`, when given, receives the per-sample values (for paired comparisons)."""
     device = next(model.parameters()).device
     model.eval()
     grid, K = model.grid, model.steps
@@ -163,22 +181,30 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
     rows: dict[str, list[torch.Tensor]] = {}
 
     def add(name: str, v: torch.Tensor) -> None:
-        rows.setdefault(name, []).append(v.detach().float().reshape(-1))
+        rows.setdefault(name, []).append(v.detach().float().reshape(len(v), -1).squeeze(1))
 
     for batch in loader:
         with _autocast(device, precision):
-            out = model(_prepare(batch, channels_last, device))
+            out = model(_prepare(batch, channels_last, device), _speed(batch, device))
         out = _float(out, torch.device("cpu"))
-        t = losses.targets(batch, grid, K)
+        t = losses.targets(batch, grid, K, weights.waypoint_sigma)
         _, terms = losses.total(out, t, weights)
         for k, v in terms.items():
             add(f"loss_{k}", v.expand(len(batch["inputs"])))
         gt = batch["ego_future"][..., :2].float()
+        cv = metrics.constant_velocity(batch["ego_past"].float(), K, dt)
         add("ade", metrics.ade(out.waypoints, gt))
         add("fde", metrics.fde(out.waypoints, gt))
-        cv = metrics.constant_velocity(batch["ego_past"].float(), K, dt)
         add("cv_ade", metrics.ade(cv, gt))
         add("cv_fde", metrics.fde(cv, gt))
+        add("_ade_k", (out.waypoints - gt).norm(dim=-1))  # (N, K)
+        add("_cv_ade_k", (cv - gt).norm(dim=-1))
+        add("_top1_k", (out.waypoint_logits.flatten(2).argmax(-1) == t.cell).float())
+        add("ade_centre", metrics.ade(decode.argmax_centre(out.waypoint_logits, out.offset, grid), gt))
+        add("ade_true_cell", metrics.ade(decode.true_cell(out.offset, t.cell, grid), gt))
+        add("ade_soft", metrics.ade(out.soft_waypoints, gt))
+        add("speed_error_mps", metrics.implied_speed_error(out.waypoints, gt, dt))
+        add("_decision", metrics.decision(gt, cv, DECISION_M))
         tg = batch["targets"].float() / 255.0
         masks = metrics.box_masks(out.waypoints, out.headings, EGO_LENGTH_M, EGO_WIDTH_M, grid.size_px, grid.m_per_px,
                                   grid.ego_ahead_frac)
@@ -187,6 +213,7 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
         add("collision_rate", rate)
         add("offroad_rate", metrics.offroad(masks, tg[:, names.index("drivable")]))
         add("_kind", batch["kind"])
+        add("_nonroad", batch["cause_kinds"][:, 1:].any(1))  # some cause other than the road ahead
         for name, alpha in (("", out.attention), ("object_", out.object_attention)):
             if alpha is None:
                 continue
@@ -195,16 +222,44 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
             add(f"{name}entropy_norm", s_norm)
             for k, v in metrics.cause_scores(alpha, t.cause).items():
                 add(f"{name}{k}", v)
-    kind = torch.cat(rows.pop("_kind")).long()
+    cat = {k: torch.cat(v) for k, v in rows.items()}
+    if samples is not None:
+        samples.update({k.lstrip("_"): v.numpy() for k, v in cat.items() if not k.startswith("loss_")})
+    kind, decision, nonroad = cat.pop("_kind").long(), cat.pop("_decision").bool(), cat.pop("_nonroad").bool()
     out_metrics = {}
-    for k, v in rows.items():
-        v = torch.cat(v)
+    for i, per_k in enumerate(cat.pop("_ade_k").T, 1):
+        out_metrics[f"ade_k{i}"] = _finite_mean(per_k)
+    for i, per_k in enumerate(cat.pop("_cv_ade_k").T, 1):
+        out_metrics[f"cv_ade_k{i}"] = _finite_mean(per_k)
+    top1 = cat.pop("_top1_k")
+    out_metrics["top1"] = _finite_mean(top1)
+    for i, per_k in enumerate(top1.T, 1):
+        out_metrics[f"top1_k{i}"] = _finite_mean(per_k)
+    for k, v in cat.items():
         out_metrics[k] = _finite_mean(v)
         if "cause_" in k:  # the causal-attention scores per scenario kind too: `cause_lift.traffic_light`
             for i, name in enumerate(KINDS):
                 if (kind == i).any():
                     out_metrics[f"{k}.{name}"] = _finite_mean(v[kind == i])
+            if nonroad.any():  # the headline: causes that are not the road itself
+                out_metrics[f"{k}.nonroad"] = _finite_mean(v[nonroad])
+    # ADE against constant velocity where the expert decides something (brakes, nudges, turns) and on the rest
+    subsets = {"": torch.ones_like(decision), "decision_": decision, "rest_": ~decision}
+    subsets.update({f"{name}.": kind == i for i, name in enumerate(KINDS)})
+    for prefix, m in subsets.items():
+        if not m.any():
+            continue
+        key = (lambda x: f"{x}.{prefix[:-1]}") if prefix.endswith(".") else (lambda x: f"{prefix}{x}")
+        a, c = _finite_mean(cat["ade"][m]), _finite_mean(cat["cv_ade"][m])
+        out_metrics.update({key("ade"): a, key("cv_ade"): c, key("ade_ratio"): a / c if c > 0 else float("nan")})
+    out_metrics["decision_share"] = float(decision.float().mean())
     return out_metrics
+
+
+def _speed(batch: dict[str, torch.Tensor], device: torch.device | None = None) -> torch.Tensor:
+    """The ego's current speed (m/s), for models that take it (model.ego_speed)."""
+    v = batch["ego_past"][:, -1, 3].float()
+    return v if device is None else v.to(device, non_blocking=True)
 
 
 def _finite_mean(v: torch.Tensor) -> float:
@@ -252,13 +307,15 @@ def _shard(batch: dict[str, torch.Tensor], rank: int, world: int) -> dict[str, t
 
 
 def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: OptimConfig, weights: LossWeights,
-        tracker: Tracker, dt: float, checkpoint: Path | None = None, snapshot: Path | None = None) -> dict[str, float]:
+        tracker: Tracker, dt: float, checkpoint: Path | None = None, snapshot: Path | None = None,
+        samples: dict[str, np.ndarray] | None = None) -> dict[str, float]:
     """Adam with exponential learning-rate decay; periodic validation; a final test; a checkpoint.
     Seed the model's construction too (`seed_everything` before `build_model`) for a repeatable run.
 
     `snapshot`: every cfg.snapshot_every steps the whole training state (weights, optimiser, schedule, data
     position, random state) is written there, and a fit that finds one resumes from it - a requeued job
-    or an elastically restarted rank continues where the snapshot left off. Under torch.distributed every
+    or an elastically restarted rank continues where the snapshot left off. `samples`, when given, receives
+    the test split's per-sample metrics. Under torch.distributed every
     rank trains on its share of each global batch; only rank 0 evaluates, logs, checkpoints and snapshots."""
     gen = seed_everything(cfg.seed, cfg.threads)
     dist = torch.distributed.is_available() and torch.distributed.is_initialized()
@@ -270,7 +327,7 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     if cfg.channels_last:
         model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), lr=optim.lr, eps=optim.eps)
-    sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=optim.lr_decay ** (1.0 / optim.lr_decay_steps))
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: optim.factor(step))
     batches = Batches(train_ds, cfg.batch_size, gen)
     first = 1
     if snapshot is not None and Path(snapshot).exists():
@@ -278,19 +335,29 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     wrapped = model
     if dist:
         wrapped = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
-    evaluate_on = lambda ds: evaluate(model, torch.utils.data.DataLoader(ds, batch_size=cfg.batch_size), weights, dt,
-                                      cfg.channels_last, cfg.precision)
+    if cfg.compile:
+        wrapped = torch.compile(wrapped)  # training steps only: evaluation runs the eager model
+    evaluate_on = lambda ds, keep=None: evaluate(model, torch.utils.data.DataLoader(ds, batch_size=cfg.batch_size),
+                                                 weights, dt, cfg.channels_last, cfg.precision, keep)
+    train_s = wait_s = 0.0  # the training steps' wall time, and the part of it spent waiting for batches
     for step in range(first, cfg.steps + 1):
-        values = train_step(wrapped, _shard(next(batches), rank, world), opt, weights, step, optim.grad_clip,
-                            cfg.channels_last, cfg.precision)
+        t0 = time.perf_counter()
+        batch = _shard(next(batches), rank, world)
+        t1 = time.perf_counter()
+        values = train_step(wrapped, batch, opt, weights, step, optim.grad_clip, cfg.channels_last, cfg.precision)
         sched.step()
+        wait_s, train_s = wait_s + t1 - t0, train_s + time.perf_counter() - t0
         if rank == 0:
             tracker.log_metrics({**{f"train/{k}": v for k, v in values.items()}, "train/lr": sched.get_last_lr()[0]}, step)
             if step % cfg.eval_every == 0 or step == cfg.steps:
                 tracker.log_metrics({f"val/{k}": v for k, v in evaluate_on(val_ds).items()}, step)
             if snapshot is not None and cfg.snapshot_every and step % cfg.snapshot_every == 0 and step < cfg.steps:
                 _save_snapshot(Path(snapshot), step, model, opt, sched, batches)
-    final = {f"test/{k}": v for k, v in evaluate_on(test_ds).items()} if rank == 0 else {}
+    steps_run = cfg.steps - first + 1
+    timing = {"time/train_s": train_s, "time/loader_wait_frac": wait_s / train_s if train_s else 0.0,
+              "train/samples_per_s": steps_run * cfg.batch_size / train_s if train_s else 0.0}
+    final = {f"test/{k}": v for k, v in evaluate_on(test_ds, samples).items()} if rank == 0 else {}
+    final.update(timing if rank == 0 and steps_run > 0 else {})
     if rank == 0:
         tracker.log_metrics(final, cfg.steps)
         if checkpoint is not None:

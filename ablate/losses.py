@@ -27,6 +27,8 @@ class LossWeights:
     geometry: float = 0.5
     perception: float = 1.0
     entropy: float = 0.0  # > 0 pushes attention towards sparse maps (a lever, not in the paper)
+    waypoint_l1: float = 0.5  # L1 in metres of the soft-argmax waypoints against the expert's (not in the paper)
+    waypoint_sigma: float = 0.0  # > 0: the waypoint target is a Gaussian of this many cells, not one cell (a shape, not a weight)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -38,6 +40,8 @@ class LossWeights:
 @dataclass
 class Targets:
     cell: torch.Tensor  # (B, K) flat cell of the expert's waypoint
+    cell_dist: torch.Tensor | None  # (B, K, h*w) the waypoint target as a distribution (waypoint_sigma > 0) or None
+    xy: torch.Tensor  # (B, K, 2) the expert's waypoints, ego-frame metres
     offset: torch.Tensor  # (B, K, 2) its offset inside the cell
     heading: torch.Tensor  # (B, K) radians
     speed: torch.Tensor  # (B, K) m/s
@@ -48,7 +52,16 @@ class Targets:
     cause: torch.Tensor  # (B, h, w) the cause mask's coverage of each cell
 
 
-def targets(batch: dict[str, torch.Tensor], grid: Grid, steps: int) -> Targets:
+def _gaussian_cells(xy: torch.Tensor, grid: Grid, sigma: float) -> torch.Tensor:
+    """(B, K, 2) metres -> (B, K, h*w): a Gaussian of `sigma` cells around each point, normalised over the grid."""
+    fc, fr = grid.to_grid(xy)
+    rows = torch.arange(grid.h, dtype=xy.dtype) + 0.5
+    cols = torch.arange(grid.w, dtype=xy.dtype) + 0.5
+    d2 = (rows[:, None] - fr[..., None, None]) ** 2 + (cols[None, :] - fc[..., None, None]) ** 2  # (B, K, h, w)
+    return torch.softmax((-0.5 * d2 / sigma**2).flatten(2), -1)
+
+
+def targets(batch: dict[str, torch.Tensor], grid: Grid, steps: int, sigma: float = 0.0) -> Targets:
     names = target_names(steps)
     t = batch["targets"].float() / 255.0
     pooled = F.avg_pool2d(t, grid.stride) if grid.stride > 1 else t  # (B, T, h, w)
@@ -56,7 +69,9 @@ def targets(batch: dict[str, torch.Tensor], grid: Grid, steps: int) -> Targets:
     objects = pooled[:, names.index("objects_k1") : names.index("objects_k1") + steps]
     fut = batch["ego_future"].float()
     cell, offset = grid.to_cells(fut[..., :2])
-    return Targets(cell, offset, fut[..., 2], fut[..., 3], ego, objects, 1.0 - pooled[:, names.index("drivable")],
+    dist = _gaussian_cells(fut[..., :2], grid, sigma) if sigma > 0 else None
+    return Targets(cell, dist, fut[..., :2], offset, fut[..., 2], fut[..., 3], ego, objects,
+                   1.0 - pooled[:, names.index("drivable")],
                    1.0 - ego.amax(1), pooled[:, names.index("cause")])
 
 
@@ -68,8 +83,17 @@ def _at(maps: torch.Tensor, cell: torch.Tensor) -> torch.Tensor:
 
 
 def waypoint(out: DriverOutput, t: Targets) -> torch.Tensor:
-    """Cross-entropy of the waypoint heatmap (a softmax over all h*w cells) against the expert's cell."""
-    return F.cross_entropy(out.waypoint_logits.flatten(2).flatten(0, 1), t.cell.flatten())
+    """Cross-entropy of the waypoint heatmap (a softmax over all h*w cells) against the expert's cell, or
+    against a Gaussian around the expert's waypoint (loss.waypoint_sigma > 0)."""
+    logits = out.waypoint_logits.flatten(2).flatten(0, 1)  # (B*K, h*w)
+    if t.cell_dist is not None:
+        return -(t.cell_dist.flatten(0, 1) * torch.log_softmax(logits, -1)).sum(-1).mean()
+    return F.cross_entropy(logits, t.cell.flatten())
+
+
+def waypoint_l1(out: DriverOutput, t: Targets) -> torch.Tensor:
+    """L1 in metres of the soft-argmax waypoints: a gradient towards the right distance, not only the right cell."""
+    return (out.soft_waypoints - t.xy).abs().sum(-1).mean()
 
 
 def offset(out: DriverOutput, t: Targets) -> torch.Tensor:
@@ -122,7 +146,7 @@ def entropy(out: DriverOutput, t: Targets) -> torch.Tensor:
     return -(a * torch.log(a.clamp_min(1e-12))).sum(1).mean()
 
 
-TERMS = {"waypoint": waypoint, "offset": offset, "heading": heading, "speed": speed, "box": box,
+TERMS = {"waypoint": waypoint, "waypoint_l1": waypoint_l1, "offset": offset, "heading": heading, "speed": speed, "box": box,
          "collision": collision, "onroad": onroad, "geometry": geometry, "perception": perception, "entropy": entropy}
 
 

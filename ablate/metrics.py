@@ -77,3 +77,14 @@ def constant_velocity(ego_past: torch.Tensor, steps: int, dt: float) -> torch.Te
     v = ego_past[:, -1, 3]  # current speed, m/s; heading 0 in the ego frame
     k = torch.arange(1, steps + 1, dtype=ego_past.dtype) * dt
     return torch.stack([v[:, None] * k, torch.zeros_like(v)[:, None] * k], -1)
+
+
+def decision(gt: torch.Tensor, cv: torch.Tensor, threshold_m: float = 1.0) -> torch.Tensor:
+    """Samples where the expert's plan departs from constant velocity by more than threshold_m at some step
+    (braking for a light, a lead car or a pedestrian, nudging, turning). (N, K, 2) x2 -> (N,) bool."""
+    return (gt - cv).norm(dim=-1).amax(-1) > threshold_m
+
+
+def implied_speed_error(pred: torch.Tensor, gt: torch.Tensor, dt: float) -> torch.Tensor:
+    """|speed implied by the first predicted waypoint - the expert's|, m/s: does the model know its own speed?"""
+    return ((pred[:, 0].norm(dim=-1) - gt[:, 0].norm(dim=-1)) / dt).abs()

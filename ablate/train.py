@@ -21,10 +21,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from ablate.config import CONF_DIR, ConfigError, load, to_object
 from ablate.sweep.identity import PARENT_ENV, config_hash, flatten, git_commit
+from ablate.sweep.samples import SAMPLES_FILE, write_samples
 
 log = logging.getLogger("ablate.train")
 COMPONENTS = ("variant", "model/attention", "model/bottleneck", "model/posenc", "model/perception", "model/feature_net",
-              "raster", "world", "data", "trainer", "loss", "optim", "experiment")
+              "raster", "world", "data", "trainer", "loss", "optim", "experiment", "recipe")
 
 
 def run_job(cfg: DictConfig) -> dict[str, float] | None:
@@ -99,17 +100,24 @@ def _train(app, out_dir: Path, run, multirun: bool) -> dict[str, float]:
     # a sweep's launcher built the base config's data already; a job's own processes would nest pools
     paths = build_all(app.world, app.raster, app.data, progress=False, workers=1 if multirun else None)
     ds = {s: DrivingDataset(p, app.data.past_dropout if s == "train" else 0.0, app.seed) for s, p in paths.items()}
+    if app.trainer.compile:  # inductor's compiled graphs persist beside the data: once per model shape, not per job
+        os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str((Path(app.data.root) / "inductor").absolute()))
     seed_everything(app.seed, app.trainer.threads)
     model = build_model(app.model, app.raster, app.world)
     if run is not None:
-        run.log_params({"model.parameters": sum(p.numel() for p in model.parameters())})
-    ckpt = out_dir / "model.pt"
+        import torch
+
+        run.log_params({"model.parameters": sum(p.numel() for p in model.parameters()),
+                        "job.threads": torch.get_num_threads(), "job.pid": os.getpid(), "job.host": os.uname().nodename})
+    ckpt, samples = out_dir / "model.pt", {}
     final = fit(model, ds["train"], ds["val"], ds["test"], replace(app.trainer, seed=app.seed), app.optim, app.loss,
                 run if run is not None else MemoryTracker(), app.world.dt_s, ckpt if run is not None else None,
-                out_dir / "snapshot.pt")
+                out_dir / "snapshot.pt", samples)
     if run is None:
         return final
     run.log_artifact(ckpt, "checkpoint")
+    write_samples(out_dir / SAMPLES_FILE, samples)
+    run.log_artifact(out_dir / SAMPLES_FILE, "samples")  # per-sample test metrics: the claims pair them by scene
     if app.interpret.enabled and app.model.attention != "none":
         final.update(_interpret(run, model.cpu(), app, ds["test"], out_dir / "interpret"))
     return final

@@ -1,26 +1,117 @@
-"""Training throughput and model FLOP/s per variant (figures, not a timed test).
+"""Training throughput per variant, and what surrounds the training step (figures, not a timed test).
 
-Each variant trains a few steps (forward, all losses, backward, Adam) on random rasters; FLOPs are
-counted with torch.utils.flop_counter; the fp32 matmul ceiling is measured in the same run.
+One table, every figure measured in this run on this machine, ratios side by side:
+- samples/s eager (trainer.threads threads, one job), compiled (torch.compile, warm cache) and packed
+  (cores // 1 jobs of one thread each, all at once: their summed samples/s);
+- compile start-up: the first compiled step with an empty inductor cache (cold) and with the cache a
+  previous process left (warm);
+- GFLOP per sample (torch.utils.flop_counter) and GFLOP/s eager against the fp32 matmul ceiling;
+- the engine's fit() against a bare loop over the same model and batches: overhead in %, and the share of
+  each step spent waiting for the next batch (the data loader);
+- a job's fixed cost: a fresh process importing ablate, opening the store, building the model and taking
+  its first step.
 
-    python benchmarks/models.py [--size cpu|paper|both] [--batch 16] [--steps 3]
+    python benchmarks/models.py [--variants A,F] [--steps 20] [--batch 16] [--no-compile] [--size cpu|paper]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[1]
+CHILD = r"""
+import json, os, sys, time
+t_start = time.perf_counter()
+args = json.loads(sys.argv[1])
 import torch
-from torch.utils.flop_counter import FlopCounterMode
+torch.set_num_threads(args["threads"])
+sys.path.insert(0, args["bench"])
+from models import build, batches, step
+model, opt, data = build(args["variant"], args["size"], args["batch"]), None, None
+opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+data = batches(args["batch"], model)
+fn = torch.compile(model) if args["compile"] else model
+t0 = time.perf_counter()
+step(fn, opt, data[0])
+first = time.perf_counter() - t0
+step(fn, opt, data[1])
+t0 = time.perf_counter()
+for i in range(args["steps"]):
+    step(fn, opt, data[i % len(data)])
+dt = time.perf_counter() - t0
+print(json.dumps({"first_s": first, "samples_per_s": args["steps"] * args["batch"] / dt, "startup_s": t0 - t_start}))
+"""
 
-from ablate.losses import LossWeights, targets, total
-from ablate.models import FEATURE_NETS, VARIANTS, ModelConfig, build_model, variant
-from ablate.raster import RasterConfig
-from ablate.world import WorldConfig
+
+def build(variant: str, size: str, batch: int):
+    import torch
+
+    from ablate.config import load
+
+    over = [f"variant={variant}"] + (["raster=paper", "model/feature_net=paper"] if size == "paper" else [])
+    app = load(over)
+    torch.manual_seed(0)
+    from ablate.models import build_model
+
+    return build_model(app.model, app.raster, app.world)
 
 
-def matmul_ceiling(n: int = 2048, reps: int = 10) -> float:
+def batches(n: int, model, count: int = 4) -> list[dict]:
+    import torch
+
+    size = model.grid.size_px
+    g = torch.Generator().manual_seed(0)
+    out = []
+    for _ in range(count):
+        t = torch.zeros(n, 22, size, size, dtype=torch.uint8)
+        t[:, 0] = 255
+        fut = torch.zeros(n, 10, 4)
+        fut[..., 0] = torch.arange(1, 11) * 1.5 + torch.rand(n, 1, generator=g)
+        fut[..., 3] = 7.5
+        past = torch.zeros(n, 5, 4)
+        past[..., 3] = 7.5
+        out.append({"inputs": torch.randint(0, 256, (n, 17, size, size), dtype=torch.uint8, generator=g), "targets": t,
+                    "ego_future": fut, "ego_past": past})
+    return out
+
+
+def step(model, opt, b) -> None:
+    from ablate.losses import LossWeights, targets, total
+
+    core = getattr(model, "_orig_mod", model)
+    out = model(b["inputs"], b["ego_past"][:, -1, 3])
+    loss, _ = total(out, targets(b, core.grid, core.steps), LossWeights())
+    opt.zero_grad()
+    loss.backward()
+    opt.step()
+
+
+def child(variant: str, size: str, batch: int, steps: int, threads: int, compile_: bool, cache: str) -> subprocess.Popen:
+    env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": cache, "OMP_NUM_THREADS": str(threads)}
+    args = json.dumps({"variant": variant, "size": size, "batch": batch, "steps": steps, "threads": threads,
+                       "compile": compile_, "bench": str(Path(__file__).parent)})
+    return subprocess.Popen([sys.executable, "-c", CHILD, args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env, cwd=ROOT)
+
+
+def result(p: subprocess.Popen) -> dict:
+    out, err = p.communicate()
+    if p.returncode:
+        raise RuntimeError(err[-2000:])
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def matmul_ceiling(threads: int, n: int = 2048, reps: int = 10) -> float:
+    import torch
+
+    torch.set_num_threads(threads)
     a, b = torch.randn(n, n), torch.randn(n, n)
     a @ b
     t = time.perf_counter()
@@ -29,53 +120,108 @@ def matmul_ceiling(n: int = 2048, reps: int = 10) -> float:
     return 2 * n**3 * reps / (time.perf_counter() - t)
 
 
-def batch(n: int, size: int) -> dict[str, torch.Tensor]:
-    t = torch.zeros(n, 22, size, size, dtype=torch.uint8)
-    t[:, 0] = 255
-    fut = torch.zeros(n, 10, 4)
-    fut[..., 0] = torch.arange(1, 11) * 1.5
-    return {"inputs": torch.randint(0, 256, (n, 17, size, size), dtype=torch.uint8), "targets": t, "ego_future": fut}
+def flops_per_sample(variant: str, size: str, batch: int) -> float:
+    import torch
+    from torch.utils.flop_counter import FlopCounterMode
+
+    model = build(variant, size, batch)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+    b = batches(batch, model, 1)[0]
+    with FlopCounterMode(display=False) as fc:
+        step(model, opt, b)
+    return fc.get_total_flops() / batch
 
 
-def step(model, opt, b) -> None:
-    out = model(b["inputs"])
-    loss, _ = total(out, targets(b, model.grid, model.steps), LossWeights())
-    opt.zero_grad()
-    loss.backward()
-    opt.step()
+def engine_overhead(variant: str, batch: int, steps: int, threads: int) -> tuple[float, float]:
+    """fit()'s training loop against a bare loop over the same model and batches, in this process (the bare
+    loop first and last, the best of both), and fit's loader wait per step."""
+    import torch
+
+    from ablate import engine
+    from ablate.engine import MemoryTracker, OptimConfig, TrainerConfig, fit
+    from ablate.losses import LossWeights
+
+    model = build(variant, "cpu", batch)
+    data = batches(batch, model, 8)
+    ds = [{k: v[i] for k, v in b.items()} | {"kind": torch.tensor(0, dtype=torch.int8),
+                                             "cause_kinds": torch.zeros(7, dtype=torch.uint8)}
+          for b in data for i in range(batch)]
+
+    def bare() -> float:
+        torch.manual_seed(0)
+        m = build(variant, "cpu", batch)
+        opt = torch.optim.Adam(m.parameters(), lr=1e-4)
+        step(m, opt, data[0])
+        t = time.perf_counter()
+        for i in range(steps):
+            step(m, opt, data[i % len(data)])
+        return time.perf_counter() - t
+
+    first = bare()
+    tracker = MemoryTracker()
+    cfg = TrainerConfig(steps=steps + 1, batch_size=batch, eval_every=10**6, threads=threads, snapshot_every=0)
+    evaluate = engine.evaluate
+    engine.evaluate = lambda *a, **k: {}  # the training loop alone
+    try:
+        fit(build(variant, "cpu", batch), ds, ds, ds, cfg, OptimConfig(lr=1e-4), LossWeights(), tracker, 0.2)
+    finally:
+        engine.evaluate = evaluate
+    timing = dict(tracker.history[-1][1])
+    fit_s = timing["time/train_s"] * steps / (steps + 1)  # its first step is in the figure: scale to `steps`
+    base = min(first, bare())
+    return fit_s / base - 1, timing["time/loader_wait_frac"]
+
+
+def fixed_cost(tmp: Path) -> float:
+    """A fresh process: import ablate, open an sqlite store, build variant A, one training step."""
+    code = ("import time; t = time.perf_counter(); import sys; sys.path.insert(0, 'benchmarks'); import torch; "
+            "torch.set_num_threads(1); from ablate.tracking import TrackingConfig, open_store; "
+            f"open_store(TrackingConfig(root={str(tmp)!r})); from models import build, batches, step; "
+            "m = build('A', 'cpu', 16); o = torch.optim.Adam(m.parameters()); step(m, o, batches(16, m, 1)[0]); "
+            "print(time.perf_counter() - t)")
+    t = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    float(out.stdout.strip().splitlines()[-1])
+    return time.perf_counter() - t  # interpreter start-up included
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--size", default="both", choices=["cpu", "paper", "both"])
+    ap.add_argument("--variants", default="A,B,C,D,E,F")
+    ap.add_argument("--size", default="cpu", choices=["cpu", "paper"])
     ap.add_argument("--batch", type=int, default=16)
-    ap.add_argument("--steps", type=int, default=3)
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--threads", type=int, default=2, help="threads of the one-job figures (the machine's cores)")
+    ap.add_argument("--no-compile", action="store_true")
     args = ap.parse_args()
-    torch.set_num_threads(2)
-    torch.manual_seed(0)
-    ceiling = matmul_ceiling()
-    print(f"fp32 matmul ceiling: {ceiling / 1e9:.1f} GFLOP/s ({torch.get_num_threads()} threads)")
-    sizes = {"cpu": (RasterConfig(), FEATURE_NETS["cpu"], args.batch),
-             "paper": (RasterConfig(size_px=400, m_per_px=0.2), FEATURE_NETS["paper"], max(1, args.batch // 8))}
-    world = WorldConfig()
-    print(f"{'size':>6} {'var':>3} {'params':>9} {'batch':>5} {'samples/s':>9} {'GFLOP/sample':>12} {'GFLOP/s':>8} {'of ceiling':>10}")
-    for name in (["cpu", "paper"] if args.size == "both" else [args.size]):
-        raster, fn, n = sizes[name]
-        b = batch(n, raster.size_px)
-        for v in VARIANTS:
-            model = build_model(variant(v, ModelConfig(feature_net=fn)), raster, world)
-            opt = torch.optim.Adam(model.parameters(), lr=1e-4)
-            step(model, opt, b)  # warm-up
-            with FlopCounterMode(display=False) as fc:
-                step(model, opt, b)
-            flops = fc.get_total_flops()
-            t = time.perf_counter()
-            for _ in range(args.steps):
-                step(model, opt, b)
-            dt = (time.perf_counter() - t) / args.steps
-            params = sum(p.numel() for p in model.parameters())
-            print(f"{name:>6} {v:>3} {params:>9,} {n:>5} {n / dt:>9.1f} {flops / n / 1e9:>12.3f} {flops / dt / 1e9:>8.1f} "
-                  f"{flops / dt / ceiling:>9.0%}")
+    sys.path.insert(0, str(ROOT))
+    from ablate.sweep.launchers import cores
+
+    jobs = cores()
+    ceiling = matmul_ceiling(args.threads)
+    print(f"fp32 matmul ceiling: {ceiling / 1e9:.1f} GFLOP/s ({args.threads} threads); packed: {jobs} jobs x 1 thread")
+    with tempfile.TemporaryDirectory() as tmp:
+        fixed = fixed_cost(Path(tmp))
+        print(f"fixed cost of a job (fresh process: imports, store, model, first step): {fixed:.1f} s")
+        if args.size == "cpu":
+            over, wait = engine_overhead("A", args.batch, args.steps, args.threads)
+            print(f"engine fit() vs a bare loop, variant A: {over:+.1%} time; loader wait {wait:.2%} of the step")
+        print(f"{'var':>3} {'GFLOP/sample':>12} {'eager/s':>8} {'GFLOP/s':>8} {'of ceil':>7} {'packed/s':>8} "
+              f"{'packed x':>8} {'compiled/s':>10} {'compiled x':>10} {'cold s':>7} {'warm s':>7}")
+        for v in args.variants.split(","):
+            flops = flops_per_sample(v, args.size, args.batch)
+            eager = result(child(v, args.size, args.batch, args.steps, args.threads, False, tmp))["samples_per_s"]
+            packed = sum(result(p)["samples_per_s"] for p in
+                         [child(v, args.size, args.batch, args.steps, 1, False, tmp) for _ in range(jobs)])
+            line = (f"{v:>3} {flops / 1e9:>12.3f} {eager:>8.1f} {eager * flops / 1e9:>8.1f} {eager * flops / ceiling:>7.0%} "
+                    f"{packed:>8.1f} {packed / eager:>7.2f}x")
+            if not args.no_compile:
+                cache = tempfile.mkdtemp(dir=tmp)
+                cold = result(child(v, args.size, args.batch, args.steps, args.threads, True, cache))
+                warm = result(child(v, args.size, args.batch, args.steps, args.threads, True, cache))
+                line += (f" {warm['samples_per_s']:>10.1f} {warm['samples_per_s'] / eager:>9.2f}x "
+                         f"{cold['first_s']:>7.1f} {warm['first_s']:>7.1f}")
+            print(line, flush=True)
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ defaults:
   - interpret: default
   - variant: A
   - experiment: null
+  - recipe: default      # one lever of the recipe changed (conf/recipe/), after the experiment: the lever wins
   - _self_
 
 seed: 0

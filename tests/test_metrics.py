@@ -78,3 +78,24 @@ def test_offroad_flags_a_box_off_the_drivable_area():
     assert not metrics.offroad(ego, road).item()
     road[:, :, 21:] = 0.0  # the road ends just right of the box's centre line
     assert metrics.offroad(ego, road).item()
+
+
+def test_the_heading_loss_wraps_at_pi():
+    from types import SimpleNamespace
+
+    from ablate import losses
+
+    cell = torch.zeros(1, 1, dtype=torch.long)
+    out = SimpleNamespace(heading=torch.full((1, 1, 2, 2), math.pi - 0.05))
+    t = SimpleNamespace(cell=cell, heading=torch.full((1, 1), -math.pi + 0.05))
+    assert math.isclose(losses.heading(out, t).item(), 0.1, rel_tol=1e-4)  # 0.1 rad across the wrap, not 2 pi - 0.1
+
+
+def test_the_l1_waypoint_loss_is_metres_of_the_soft_argmax():
+    from types import SimpleNamespace
+
+    from ablate import losses
+
+    out = SimpleNamespace(soft_waypoints=torch.tensor([[[1.0, 0.5]]]))
+    t = SimpleNamespace(xy=torch.tensor([[[2.0, 0.0]]]))
+    assert math.isclose(losses.waypoint_l1(out, t).item(), 1.5)

@@ -28,12 +28,13 @@ EXPERT_RGB, MODEL_RGB = (60, 220, 60), (255, 70, 70)
 
 
 @torch.no_grad()
-def forward(model: Driver, inputs: np.ndarray, batch: int = 32) -> dict[str, np.ndarray]:
-    """Attention maps and decoded waypoints for (N, C, H, W) uint8 inputs."""
+def forward(model: Driver, inputs: np.ndarray, speeds: np.ndarray, batch: int = 32) -> dict[str, np.ndarray]:
+    """Attention maps and decoded waypoints for (N, C, H, W) uint8 inputs and the ego's (N,) speeds (m/s)."""
     model.eval()
     out: dict[str, list[np.ndarray]] = {"attention": [], "object_attention": [], "waypoints": []}
     for i in range(0, len(inputs), batch):
-        o = model(torch.from_numpy(np.array(inputs[i : i + batch])))  # a writable copy of a memory-map slice
+        o = model(torch.from_numpy(np.array(inputs[i : i + batch])),  # a writable copy of a memory-map slice
+                  torch.from_numpy(np.asarray(speeds[i : i + batch], np.float32)))
         for k in out:
             v = getattr(o, k)
             if v is not None:
@@ -79,7 +80,7 @@ def write_json(path: Path, obj) -> None:
 def panel(model: Driver, g: Group, cols: int, paint: Painter, out: Path) -> list[dict]:
     """The fixed panel's overlays, one file each, and the galleries."""
     (out / "panel").mkdir(parents=True, exist_ok=True)
-    res = forward(model, g.inputs)
+    res = forward(model, g.inputs, g.speeds)
     tiles, object_tiles, rows = [], [], [dict(r) for r in g.rows]
     for k, (s, row) in enumerate(zip(g.samples, rows)):
         a = res["attention"][k]
@@ -109,7 +110,7 @@ def episodes(model: Driver, drives: list[Group], strip_every: int, dt_s: float, 
     rows = []
     for e, g in enumerate(drives):
         row = dict(g.rows[0])
-        res = forward(model, g.inputs)
+        res = forward(model, g.inputs, g.speeds)
         tiles = [paint.tile(s, res["attention"][k], res["waypoints"][k]) for k, s in enumerate(g.samples)]
         name = f"episode-{e:02d}-{row['kind']}"
         strip = tiles[::strip_every]

@@ -29,7 +29,7 @@ def counterfactuals(model: Driver, g: Group, shown: int, paint: Painter, out: Pa
         return [], {}
     (out / "counterfactual").mkdir(parents=True, exist_ok=True)
     samples, pairs = g.samples, [dict(r) for r in g.rows]
-    res = forward(model, g.inputs)
+    res = forward(model, g.inputs, g.speeds)
     a, wp = res["attention"], res["waypoints"]
     tiles = []
     for k, (row, mask) in enumerate(zip(pairs, g.masks)):

@@ -23,7 +23,7 @@ from ablate.world.scene import Scene
 
 REMOVABLE = ("vehicle", "parked_car", "pedestrian", "oncoming_vehicle")  # removed by id; traffic lights turn green
 EPISODE_KINDS = ("traffic_light", "lead_vehicle", "crosswalk", "stop_sign", "parked_cars", "unprotected_turn")
-VERSION = 1
+VERSION = 2  # 2: the ego's speed
 log = logging.getLogger("ablate.interpret")
 
 
@@ -35,6 +35,7 @@ class Sample:
     cause: np.ndarray  # (H, W) bool, every cause
     expert: np.ndarray  # (K, 2) ego-frame metres
     caption: list[str]
+    speed: float = 0.0  # the ego's current speed, m/s (models with model.ego_speed take it)
 
 
 @dataclass
@@ -47,12 +48,17 @@ class Group:
     def inputs(self) -> np.ndarray:
         return np.stack([s.inputs for s in self.samples])
 
+    @property
+    def speeds(self) -> np.ndarray:
+        return np.array([s.speed for s in self.samples], np.float32)
+
 
 def scene_sample(scene: Scene, raster: RasterConfig, caption: list[str], renderer: Renderer | None = None,
                  index: int | None = None) -> Sample:
     r = (renderer or Renderer(scene, raster)).render(index)
     names = target_names(scene.cfg.future_steps)
-    return Sample(r.inputs, r.targets[names.index("cause")] > 127, r.ego_future[:, :2].copy(), caption)
+    return Sample(r.inputs, r.targets[names.index("cause")] > 127, r.ego_future[:, :2].copy(), caption,
+                  float(r.ego_past[-1, 3]))
 
 
 def footprint(scene: Scene, raster: RasterConfig, polygons) -> np.ndarray:
@@ -133,6 +139,7 @@ def _save(path: Path, groups: dict[str, Group]) -> None:
         arrays[f"{name}.inputs"] = g.inputs
         arrays[f"{name}.cause"] = np.stack([s.cause for s in g.samples])
         arrays[f"{name}.expert"] = np.stack([s.expert for s in g.samples])
+        arrays[f"{name}.speed"] = g.speeds
         if g.masks:
             arrays[f"{name}.masks"] = np.stack(g.masks)
     arrays["index"] = np.frombuffer(json.dumps(index).encode(), np.uint8)
@@ -147,8 +154,8 @@ def _load(path: Path) -> dict[str, Group]:
         index = json.loads(z["index"].tobytes())
         out = {}
         for name, ix in index.items():
-            samples = [Sample(i, c, e, cap) for i, c, e, cap in
-                       zip(z[f"{name}.inputs"], z[f"{name}.cause"], z[f"{name}.expert"], ix["captions"])] \
+            samples = [Sample(i, c, e, cap, float(v)) for i, c, e, cap, v in
+                       zip(z[f"{name}.inputs"], z[f"{name}.cause"], z[f"{name}.expert"], ix["captions"], z[f"{name}.speed"])] \
                 if f"{name}.inputs" in z else []
             masks = list(z[f"{name}.masks"]) if f"{name}.masks" in z else []
             out[name] = Group(samples, ix["rows"], masks)

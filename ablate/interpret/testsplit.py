@@ -24,7 +24,7 @@ def scan(model, ds, stride: int) -> dict[str, np.ndarray]:
     """Every test sample through the model: maps, waypoints, ADE and the cause scores per sample."""
     names = target_names(model.steps)
     idx = names.index("cause")
-    res = forward(model, ds.arrays["inputs"])  # batches read from the memory map
+    res = forward(model, ds.arrays["inputs"], ds.arrays["ego_past"][:, -1, 3])  # batches read from the memory map
     expert = np.asarray(ds.arrays["ego_future"])[..., :2]
     res["ade"] = np.linalg.norm(res["waypoints"] - expert, axis=-1).mean(-1)
     res.update(batch_scores(res["attention"], np.asarray(ds.arrays["targets"][:, idx]) > 127, stride))

@@ -38,4 +38,4 @@ def build_model(model: ModelConfig, raster: RasterConfig, world: WorldConfig) ->
     fn = model.feature_net
     channels = check_compatible(model, raster, world.past_frames)
     grid = Grid(raster.size_px, raster.m_per_px, raster.ego_ahead_frac, fn.stride)
-    return Driver(model, channels, grid, world.future_steps)
+    return Driver(model, channels, grid, world.future_steps, world.dt_s)

@@ -10,6 +10,8 @@ from ablate.nn.posenc import POSENC
 BOTTLENECKS = ("none", "bottleneck")
 POOLINGS = ("sum", "mean", "weighted")
 PERCEPTIONS = ("none", "rnn")
+EGO_SPEEDS = ("none", "plane", "cv_prior")
+NORMS = ("batch", "group")
 VARIANTS = ("A", "B", "C", "D", "E", "F")
 
 
@@ -62,7 +64,9 @@ class ModelConfig:
     posenc: str = "none"  # none | fourier
     perception: str = "none"  # none | rnn
     agent_hidden: int = 32
-    rnn_kernel: int = 1  # gate convolutions of AgentRNN / PerceptionRNN; spatial context comes from FeatureNet
+    rnn_kernel: int = 1  # gate convolutions of AgentRNN / PerceptionRNN; 3 costs ~3x and, with ego_speed, adds little
+    ego_speed: str = "cv_prior"  # none (ChauffeurNet: speed only through the past poses) | plane | cv_prior
+    attention_norm: str = "batch"  # the atrous attention's normalisation: batch (the paper) | group
 
     def __post_init__(self) -> None:
         if self.rnn_kernel < 1 or self.rnn_kernel % 2 == 0:
@@ -74,6 +78,8 @@ class ModelConfig:
         _choice("bottleneck", self.bottleneck, BOTTLENECKS)
         _choice("pooling", self.pooling, POOLINGS)
         _choice("perception", self.perception, PERCEPTIONS)
+        _choice("ego_speed", self.ego_speed, EGO_SPEEDS)
+        _choice("attention_norm", self.attention_norm, NORMS)
         if self.bottleneck != "none" and self.attention == "none":
             raise ValueError("model.bottleneck needs an attention kind: set model.attention to one of "
                              f"{', '.join(n for n in ATTENTION.names() if n != 'none')}")
@@ -105,7 +111,8 @@ def variant(name: str, base: ModelConfig | None = None) -> ModelConfig:
     if name not in presets:
         raise ValueError(f"unknown variant {name!r}; valid: {', '.join(VARIANTS)}")
     keep = {k: getattr(base, k) for k in ("feature_net", "attention_hidden", "z_dim", "pooling", "bottleneck_input",
-                                           "dense_input", "object_input", "agent_hidden", "rnn_kernel")}
+                                           "dense_input", "object_input", "agent_hidden", "rnn_kernel", "ego_speed",
+                                           "attention_norm")}
     return replace(ModelConfig(**keep), **presets[name])
 
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from ablate.models import decode
 from ablate.models.config import ModelConfig
 from ablate.models.featurenet import FeatureNet
 from ablate.models.grid import Grid
@@ -32,6 +33,7 @@ class DriverOutput:
     speed: torch.Tensor  # (B, K, h, w) m/s
     box_logits: torch.Tensor  # (B, K, h, w) ego box heatmap logits
     waypoints: torch.Tensor  # (B, K, 2) decoded: argmax cell + its offset, ego-frame metres
+    soft_waypoints: torch.Tensor  # (B, K, 2) soft-argmax: the heatmap's mean of cell centre + offset (differentiable)
     headings: torch.Tensor  # (B, K) at the argmax cell
     speeds: torch.Tensor  # (B, K)
     attention: torch.Tensor | None  # (B, h, w) the bottleneck's (or B's) attention, sums to 1
@@ -40,9 +42,11 @@ class DriverOutput:
 
 
 class Driver(nn.Module):
-    def __init__(self, cfg: ModelConfig, channels: dict[str, list[int]], grid: Grid, steps: int) -> None:
+    SPEED_SCALE_MPS = 20.0  # the ego-speed plane holds v / 20 m/s (the speed limits reach 15 m/s)
+
+    def __init__(self, cfg: ModelConfig, channels: dict[str, list[int]], grid: Grid, steps: int, dt: float = 0.2) -> None:
         super().__init__()
-        self.cfg, self.grid, self.steps = cfg, grid, steps
+        self.cfg, self.grid, self.steps, self.dt = cfg, grid, steps, dt
         d, fn = cfg.feature_net.out_channels, cfg.feature_net
         for name, idx in channels.items():
             self.register_buffer(f"idx_{name}", torch.tensor(idx, dtype=torch.long), persistent=False)
@@ -50,10 +54,10 @@ class Driver(nn.Module):
         self.perception = cfg.perception != "none"
         if self.perception:
             self.object_features = FeatureNet(len(channels["objects"]), fn)  # F_O
-            self.object_attention = ATTENTION.build("atrous", d, cfg.attention_hidden)
+            self.object_attention = ATTENTION.build("atrous", d, cfg.attention_hidden, cfg.attention_norm)
             self.perception_rnn = PerceptionRNN(d, cfg.agent_hidden, steps, cfg.rnn_kernel)
         c_att = d * (2 if self.perception else 1)  # f'_i = [f_i; a_i]
-        self.attention = ATTENTION.build(cfg.attention, c_att, cfg.attention_hidden)
+        self.attention = ATTENTION.build(cfg.attention, c_att, cfg.attention_hidden, cfg.attention_norm)
         self.bottleneck = cfg.bottleneck != "none"
         if self.bottleneck:
             pe = POSENC.build(cfg.posenc, d)
@@ -65,9 +69,14 @@ class Driver(nn.Module):
             c_ctx = d + cfg.z_dim
         else:
             c_ctx = c_att
-        self.agent = AgentRNN(c_ctx, cfg.agent_hidden, steps, cfg.rnn_kernel)
+        c_extra = {"none": 0, "plane": 1, "cv_prior": 2}[cfg.ego_speed]
+        if cfg.ego_speed == "cv_prior":
+            self.prior_gain = nn.Parameter(torch.ones(()))  # the prior's weight in the logits, learnt
+        self.agent = AgentRNN(c_ctx, cfg.agent_hidden, steps, cfg.rnn_kernel, c_extra)
 
-    def forward(self, inputs: torch.Tensor) -> DriverOutput:
+    def forward(self, inputs: torch.Tensor, speed: torch.Tensor | None = None) -> DriverOutput:
+        """inputs (B, C, H, W) rasters; speed (B,) the ego's current speed in m/s (needed when
+        model.ego_speed is not none: the rasters show it only through the past poses)."""
         x = inputs.float() / 255.0 if inputs.dtype == torch.uint8 else inputs
         f = self.features(x[:, self.idx_bottleneck])  # (B, d, h, w)
         alpha_o = object_logits = None
@@ -84,8 +93,35 @@ class Driver(nn.Module):
             ctx = attend(alpha, f)
         else:
             ctx = f
-        raw = self.agent(ctx)  # (B, K, 6, h, w)
-        return self._decode(raw, alpha, alpha_o, object_logits)
+        extra, bias, cv = self._speed_planes(speed, ctx)
+        raw = self.agent(ctx, extra, bias)  # (B, K, 6, h, w)
+        return self._decode(raw, alpha, alpha_o, object_logits, cv)
+
+    def _speed_planes(self, speed: torch.Tensor | None, ctx: torch.Tensor):
+        """The ego's speed for AgentRNN (a deviation from ChauffeurNet, which gives it only as past poses):
+        `plane` adds v / 20 m/s as a state plane; `cv_prior` also adds, per step k, where constant velocity
+        would be (a Gaussian of one cell around (v k dt, 0)) as a plane and, scaled by a learnt gain, as a
+        bias of step k's waypoint logits, and makes the offset at constant velocity's cell a residual to its
+        exact position: the model starts at constant velocity and learns the change.
+        -> (state planes (B, K, c, h, w), logit bias (B, K, h, w), constant velocity's (cell, offset)), None where unused."""
+        if self.cfg.ego_speed == "none":
+            return None, None, None
+        if speed is None:
+            raise ValueError(f"model.ego_speed={self.cfg.ego_speed} needs the ego's current speed: call the model "
+                             "with speed=batch['ego_past'][:, -1, 3]")
+        b, _, h, w = ctx.shape
+        v = speed.to(ctx.dtype).reshape(b, 1, 1, 1, 1)
+        plane = (v / self.SPEED_SCALE_MPS).expand(b, self.steps, 1, h, w)
+        if self.cfg.ego_speed == "plane":
+            return plane, None, None
+        t = torch.arange(1, self.steps + 1, dtype=ctx.dtype, device=ctx.device) * self.dt
+        cv = torch.stack([speed.to(ctx.dtype)[:, None] * t, torch.zeros(b, self.steps, dtype=ctx.dtype, device=ctx.device)], -1)
+        fc, fr = self.grid.to_grid(cv)  # (B, K) continuous cell coordinates
+        cols = torch.arange(w, dtype=ctx.dtype, device=ctx.device) + 0.5
+        rows = torch.arange(h, dtype=ctx.dtype, device=ctx.device) + 0.5
+        d2 = (rows[None, None, :, None] - fr[..., None, None]) ** 2 + (cols[None, None, None, :] - fc[..., None, None]) ** 2
+        log_prior = -0.5 * d2  # (B, K, h, w): a Gaussian of sigma one cell, in log space
+        return torch.cat([plane, log_prior.exp().unsqueeze(2)], 2), self.prior_gain * log_prior, self.grid.to_cells(cv)
 
     def _z(self, f: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
         """z = sum_i g([a_i; v_i]) (paper eq. 2), mean, or sum_i alpha_i g([f_i; v_i]); tiled onto the grid."""
@@ -100,15 +136,19 @@ class Driver(nn.Module):
             z = g.sum((2, 3)) / (h * w if self.cfg.pooling == "mean" else 1)
         return z[:, :, None, None].expand(-1, -1, h, w)  # (B, z, h, w)
 
-    def _decode(self, raw, alpha, alpha_o, object_logits) -> DriverOutput:
+    def _decode(self, raw, alpha, alpha_o, object_logits, cv=None) -> DriverOutput:
         b, k, _, h, w = raw.shape
         logits, offset = raw[:, :, 0], torch.tanh(raw[:, :, 1:3]) * 0.5
+        if cv is not None:  # at constant velocity's cell the offset is a residual to its exact sub-cell position
+            cell, cv_off = cv
+            at = torch.zeros(b, k, h * w, dtype=raw.dtype, device=raw.device).scatter_(2, cell[..., None], 1.0)
+            offset = (offset + at.view(b, k, 1, h, w) * cv_off[..., None, None]).clamp(-0.5, 0.5)  # (B, K, 2, h, w)
         heading, speed, box = raw[:, :, 3], raw[:, :, 4], raw[:, :, 5]
         idx = logits.flatten(2).argmax(-1)  # (B, K)
-        off = offset.flatten(3).gather(3, idx[:, :, None, None].expand(-1, -1, 2, 1))[..., 0]  # (B, K, 2)
         return DriverOutput(
             waypoint_logits=logits, offset=offset, heading=heading, speed=speed, box_logits=box,
-            waypoints=self.grid.to_metres(idx, off),
+            waypoints=decode.argmax(logits, offset, self.grid),
+            soft_waypoints=decode.soft_argmax(logits, offset, self.grid),
             headings=heading.flatten(2).gather(2, idx[..., None])[..., 0],
             speeds=speed.flatten(2).gather(2, idx[..., None])[..., 0],
             attention=alpha, object_attention=alpha_o, object_logits=object_logits)

@@ -22,12 +22,17 @@ class Grid:
     def w(self) -> int:
         return self.size_px // self.stride
 
-    def to_cells(self, xy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(..., 2) ego frame (x forward, y left, m) -> flat cell index (...) and offset (..., 2) in
-        cells, (column, row), in [-0.5, 0.5) from the cell's centre. Heading up: ahead is row 0."""
+    def to_grid(self, xy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(..., 2) ego frame (x forward, y left, m) -> continuous (column, row) in cells, edges at integers:
+        cell (r, c) spans [c, c + 1) x [r, r + 1), its centre at (c + 0.5, r + 0.5). Heading up: ahead is row 0."""
         col = self.size_px / 2 - xy[..., 1] / self.m_per_px  # pixel edges: 0 .. size_px
         row = self.size_px * self.ego_ahead_frac - xy[..., 0] / self.m_per_px
-        fc, fr = col / self.stride, row / self.stride
+        return col / self.stride, row / self.stride
+
+    def to_cells(self, xy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(..., 2) ego frame -> flat cell index (...) and offset (..., 2) in cells, (column, row), in
+        [-0.5, 0.5) from the cell's centre."""
+        fc, fr = self.to_grid(xy)
         ci = fc.floor().clamp(0, self.w - 1)
         ri = fr.floor().clamp(0, self.h - 1)
         offset = torch.stack([fc - ci - 0.5, fr - ri - 0.5], -1).clamp(-0.5, 0.5)

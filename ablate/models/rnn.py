@@ -16,16 +16,18 @@ class AgentRNN(nn.Module):
 
     HEADS = 6  # waypoint logit, offset (2), heading, speed, box logit
 
-    def __init__(self, c_ctx: int, hidden: int, steps: int, kernel: int = 1) -> None:
+    def __init__(self, c_ctx: int, hidden: int, steps: int, kernel: int = 1, c_extra: int = 0) -> None:
         super().__init__()
         self.steps = steps
         self.ctx = nn.Conv2d(c_ctx, hidden, 3, padding=1)  # once per forward, outside the recurrence
-        self.state = nn.Conv2d(3, hidden, 3, padding=1)  # k/K, M_{k-1}, B_{k-1}
+        self.state = nn.Conv2d(3 + c_extra, hidden, 3, padding=1)  # k/K, M_{k-1}, B_{k-1} [, the ego-speed planes]
         self.cell = ConvGRUCell(hidden, hidden, kernel)
         self.heads = nn.Conv2d(hidden, self.HEADS, 1)
 
-    def forward(self, ctx: torch.Tensor) -> torch.Tensor:
-        """ctx (B, C, h, w) -> (B, K, 6, h, w) raw head maps."""
+    def forward(self, ctx: torch.Tensor, extra: torch.Tensor | None = None,
+                bias: torch.Tensor | None = None) -> torch.Tensor:
+        """ctx (B, C, h, w) -> (B, K, 6, h, w) raw head maps. extra (B, K, c_extra, h, w): per-step planes
+        added to the state input; bias (B, K, h, w): added to step k's waypoint logits (a prior)."""
         b, _, h, w = ctx.shape
         c = self.ctx(ctx)
         hid = torch.zeros_like(c)
@@ -34,8 +36,11 @@ class AgentRNN(nn.Module):
         outs = []
         for k in range(self.steps):
             step = ctx.new_full((b, 1, h, w), (k + 1) / self.steps)
-            hid = self.cell(torch.relu(c + self.state(torch.cat([step, memory, box], 1))), hid)
+            state = [step, memory, box] + ([extra[:, k]] if extra is not None else [])
+            hid = self.cell(torch.relu(c + self.state(torch.cat(state, 1))), hid)
             out = self.heads(hid)  # (B, 6, h, w)
+            if bias is not None:
+                out = torch.cat([out[:, :1] + bias[:, k : k + 1], out[:, 1:]], 1)
             memory = memory + spatial_softmax(out[:, :1]).unsqueeze(1)  # accumulate predicted waypoints
             box = torch.sigmoid(out[:, 5:6])
             outs.append(out)

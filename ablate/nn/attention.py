@@ -29,18 +29,18 @@ class _Attention(nn.Module):
 
 
 @ATTENTION.register("none")
-def _none(d: int, hidden: int) -> None:
+def _none(d: int, hidden: int, norm: str = "batch") -> None:
     return None
 
 
 @ATTENTION.register("mlp")
-def _mlp(d: int, hidden: int) -> nn.Module:
+def _mlp(d: int, hidden: int, norm: str = "batch") -> nn.Module:
     """alpha_i = f_MLP(f_i): a per-location MLP (1x1 convolutions), the paper's B and its "local" C/D."""
     return _Attention(nn.Sequential(nn.Conv2d(d, hidden, 1), nn.ReLU(inplace=True), nn.Conv2d(hidden, 1, 1)))
 
 
 @ATTENTION.register("local")
-def _local(d: int, hidden: int) -> nn.Module:
+def _local(d: int, hidden: int, norm: str = "batch") -> nn.Module:
     """A 3x3 context around each location (Seo et al. 2016)."""
     return _Attention(nn.Sequential(nn.Conv2d(d, hidden, 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(hidden, 1, 1)))
 
@@ -49,12 +49,14 @@ class AtrousLogits(nn.Module):
     """Atrous spatial attention (paper Fig. 4, after Chen et al. 2017): parallel 1x1, 3x3 rate 2 and
     3x3 rate 4 convolutions with d filters and batch norm, concatenated, then a 1x1 to one logit."""
 
-    def __init__(self, d: int) -> None:
+    def __init__(self, d: int, norm: str = "batch") -> None:
         super().__init__()
 
         def branch(k: int, rate: int) -> nn.Module:
+            # norm=group: the same statistics in training and evaluation at the small batches of a CPU
+            bn = nn.BatchNorm2d(d) if norm == "batch" else nn.GroupNorm(max(1, d // 8), d)
             return nn.Sequential(nn.Conv2d(d, d, k, padding=rate if k == 3 else 0, dilation=rate, bias=False),
-                                 nn.BatchNorm2d(d), nn.ReLU(inplace=True))
+                                 bn, nn.ReLU(inplace=True))
 
         self.branches = nn.ModuleList([branch(1, 1), branch(3, 2), branch(3, 4)])
         self.out = nn.Conv2d(3 * d, 1, 1)
@@ -64,8 +66,8 @@ class AtrousLogits(nn.Module):
 
 
 @ATTENTION.register("atrous")
-def _atrous(d: int, hidden: int) -> nn.Module:
-    return _Attention(AtrousLogits(d))
+def _atrous(d: int, hidden: int, norm: str = "batch") -> nn.Module:
+    return _Attention(AtrousLogits(d, norm))
 
 
 def attend(alpha: torch.Tensor, f: torch.Tensor) -> torch.Tensor:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -14,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ablate.sweep.report import METRICS, Report, _best, _columns, kind_names
+from ablate.sweep.report import METRICS, Report, _best, _columns, by_kind, diagnostics
 
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 1.5em; color: #222; }
@@ -51,23 +52,35 @@ def _table(rep: Report) -> str:
         tds = []
         for k in cols:
             c = cells[k]
-            text = f"{c.mean:.3f} ± {c.std:.3f}" if c.n else "–"
+            text = (f"{c.mean:.3f} ± {c.std:.3f}" if c.n > 1 else f"{c.mean:.3f}") if c.n else "–"
             tds.append(f'<td class="best">{text}</td>' if v in _best(rep, k) else f"<td>{text}</td>")
         rows.append(f"<tr><th>{v}</th><td>{max((c.n for c in cells.values()), default=0)}</td>{''.join(tds)}</tr>")
     return f"<table><tr><th>variant</th><th>n</th>{head}</tr>{''.join(rows)}</table>"
 
 
-def _kind_table(rep: Report) -> str:
-    kinds = kind_names(rep)
-    rows = []
-    for v, cells in sorted(rep.kinds.items()):
-        tds = []
-        for kind in kinds:
-            lift, hit = cells.get(f"test.cause_lift.{kind}"), cells.get(f"test.cause_hit.{kind}")
-            tds.append(f"<td>{lift.mean:.2f} ({hit.mean:.2f})</td>" if lift and hit else "<td>–</td>")
-        rows.append(f"<tr><th>{v}</th>{''.join(tds)}</tr>")
-    head = "".join(f"<th>{html.escape(k)}</th>" for k in kinds)
-    return f"<table><tr><th>variant</th>{head}</tr>{''.join(rows)}</table>"
+def markdown_html(md: str) -> str:
+    """Markdown text of the report (pipe tables, paragraphs, **bold**) -> HTML."""
+    out, rows = [], []
+
+    def inline(text: str) -> str:
+        return re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", re.sub(r"`(.+?)`", r"<code>\1</code>", html.escape(text)))
+
+    def flush() -> None:
+        if rows:
+            head, body = rows[0], [r for r in rows[1:] if not set("".join(r)) <= set("-: ")]
+            out.append("<table><tr>" + "".join(f"<th>{inline(c)}</th>" for c in head) + "</tr>" +
+                       "".join("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in r) + "</tr>" for r in body) + "</table>")
+            rows.clear()
+
+    for line in md.splitlines():
+        if line.startswith("|"):
+            rows.append([c.strip() for c in line.strip().strip("|").split("|")])
+            continue
+        flush()
+        if line.strip():
+            out.append(f"<p class='note'>{inline(line)}</p>")
+    flush()
+    return "".join(out)
 
 
 def fetch(store, rep: Report, into: Path) -> dict[str, Path]:
@@ -171,8 +184,12 @@ def write_html(store, rep: Report, parent_id: str, out: Path) -> Path:
             f"<p class='note'>parent run {parent_id}; {len(rep.runs)} runs; git {html.escape(parent.data.tags.get('ablate.git_commit', '?'))}; "
             f"overrides: {html.escape(parent.data.tags.get('ablate.overrides', ''))}</p>",
             "<h2>Comparison (test split, mean ± std over seeds)</h2>", _table(rep),
-            "<h2>Attention on the true cause per scenario kind: lift (hit rate)</h2>",
-            _kind_table(rep) if rep.kinds else "<p class='note'>no variant with attention.</p>",
+            "<h2>Why a driver is wrong: decoders, speed, top-1 per step</h2>",
+            markdown_html(diagnostics(rep)) if rep.diagnostics else "<p class='note'>no diagnostics.</p>",
+            "<h2>Per scenario kind: ADE / CV, and attention on the true cause (lift (hit rate))</h2>",
+            markdown_html(by_kind(rep)) if rep.kinds else "<p class='note'>no per-kind metrics.</p>",
+            "<h2>Claims of the paper (and ours)</h2>",
+            markdown_html(rep.claims) if rep.claims else "<p class='note'>claims need two or more variants.</p>",
             "<h2>Fig. 6</h2>" + (_img(fig6, "fig6") if fig6 and fig6.exists() else "<p class='note'>no finished runs.</p>"),
             "<h2>Attention weights</h2>" + (_img(hist, "histogram") if hist else "<p class='note'>no attention maps.</p>"),
             "<h2>Attention on the panel (the same scenes for every variant)</h2>",

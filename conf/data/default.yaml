@@ -1,8 +1,10 @@
 # The CPU ablation's data: disjoint seed ranges per split.
 root: runs/cache
 workers: 0
-past_dropout: 0.5     # ChauffeurNet drops the past poses half of the time
-perturb_train: 0.5    # and trains on perturbed starts with the expert's recovery as the label
+# ChauffeurNet's robustness tricks (past-pose dropout, perturbed starts) cost accuracy at the budgets a CPU
+# affords (docs/recipe.md, lever `robustness`): off by default, one override away
+past_dropout: 0.0
+perturb_train: 0.0
 train: {seed_start: 0, n: 8000}
-val: {seed_start: 1000000, n: 1000}
+val: {seed_start: 1000000, n: 250}
 test: {seed_start: 2000000, n: 1000}

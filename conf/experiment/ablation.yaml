@@ -1,12 +1,19 @@
 # @package _global_
-# A-F x 3 seeds at the CPU default: `ablate-train experiment=ablation hydra/launcher=joblib`
+# A-F x 3 seeds at the CPU default, packed onto the cores (hydra/launcher=local: cores // trainer.threads jobs
+# at once), the longest variants first so that no core idles at the end: `ablate-train experiment=ablation`.
+# 600 steps of 16 samples: what two cores train in about 80 minutes for all 18 jobs (README, docs/results.md).
 defaults:
   - override /data: default
   - override /trainer: cpu
   - override /model/feature_net: cpu
+  - override /hydra/launcher: local
+trainer:
+  steps: 600
+  eval_every: 600
+  threads: 1
 hydra:
   mode: MULTIRUN
   sweeper:
     params:
-      variant: A,B,C,D,E,F
+      variant: F,E,D,C,B,A
       seed: 0,1,2

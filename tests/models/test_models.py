@@ -40,7 +40,8 @@ def model(name, base=SMALL):
 @pytest.mark.parametrize("name", VARIANTS)
 def test_output_shapes_and_normalisation(name):
     m = model(name)
-    out = m(fake_batch()["inputs"])
+    b = fake_batch()
+    out = m(b["inputs"], b["ego_past"][:, -1, 3])
     h = w = 96 // SMALL.feature_net.stride
     assert out.waypoint_logits.shape == (2, 10, h, w) and out.offset.shape == (2, 10, 2, h, w)
     assert out.waypoints.shape == (2, 10, 2) and out.headings.shape == (2, 10) and out.speeds.shape == (2, 10)
@@ -50,7 +51,7 @@ def test_output_shapes_and_normalisation(name):
         if alpha is not None:
             assert alpha.shape == (2, h, w) and torch.allclose(alpha.sum((1, 2)), torch.ones(2), atol=1e-5)
     m.eval()
-    again = m(fake_batch()["inputs"])
+    again = m(b["inputs"], b["ego_past"][:, -1, 3])
     assert type(again) is type(out) and again.waypoints.shape == out.waypoints.shape  # one output type in every mode
 
 
@@ -58,7 +59,7 @@ def test_output_shapes_and_normalisation(name):
 def test_every_parameter_receives_a_gradient(name):
     m = model(name)
     batch = fake_batch()
-    out = m(batch["inputs"])
+    out = m(batch["inputs"], batch["ego_past"][:, -1, 3])
     loss, _ = total(out, targets(batch, m.grid, m.steps), LossWeights(entropy=0.1))
     loss.backward()
     dead = [n for n, p in m.named_parameters() if p.grad is None or not torch.isfinite(p.grad).all() or p.grad.abs().sum() == 0]

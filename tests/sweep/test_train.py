@@ -42,7 +42,7 @@ def test_every_variant_composes_to_the_papers_components(name):
            (want.attention, want.bottleneck, want.perception, want.posenc)
 
 
-@pytest.mark.parametrize("name", ["smoke", "ablation", "paper"])
+@pytest.mark.parametrize("name", ["smoke", "ablation", "paper", "recipe"])
 def test_every_experiment_composes(name):
     cfg = load([f"experiment={name}"])
     assert cfg.trainer.steps >= 1
@@ -82,8 +82,20 @@ def test_bad_input_fails_before_anything_runs(tmp_path, args, message):
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("sweep")
-    first = train(tmp, "-m", "variant=A,F", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", *TINY, sweep="first")
+    # the packing preset: joblib with cores // trainer.threads jobs at once
+    first = train(tmp, "-m", "variant=A,F", "hydra/launcher=local", *TINY, "trainer.threads=1", sweep="first")
     return tmp, first
+
+
+def test_the_packing_preset_runs_jobs_in_parallel_workers_on_the_threads_asked_for(sweep):
+    tmp, res = sweep
+    assert res.returncode == 0, res.stderr[-3000:]
+    _, _, kids = children(tmp)
+    assert [r.data.params["job.threads"] for r in kids[0]] == ["1", "1"]
+    pids = {r.data.params["job.pid"] for r in kids[0]}
+    from ablate.sweep.launchers import cores
+
+    assert len(pids) == min(2, cores())  # one worker process per job where the cores allow it
 
 
 def test_a_joblib_sweep_logs_two_finished_children_under_one_parent(sweep):
@@ -100,7 +112,7 @@ def test_a_joblib_sweep_logs_two_finished_children_under_one_parent(sweep):
         assert r.data.tags["ablate.choice.model/attention"] in ("none", "atrous")
         assert r.data.params["model.attention"] in ("none", "atrous")
         arts = {a.path for a in s.client.list_artifacts(r.info.run_id)}
-        assert {"config.yaml", "checkpoint"} <= arts
+        assert {"config.yaml", "checkpoint", "samples"} <= arts
     f = next(r for r in kids[0] if r.data.tags["ablate.variant"] == "F")
     assert "test.entropy" in f.data.metrics and "test.cause_lift" in f.data.metrics
     assert "| A | 1 |" in res.stdout and "| F | 1 |" in res.stdout  # the report, printed
