@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: env system-deps services smoke ui server test bench bench-launchers clean
+.PHONY: env system-deps services smoke ui server test test-fast bench bench-launchers clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -38,10 +38,15 @@ services: system-deps
 test: env services
 	$(BIN)/python -m pytest -q
 
+# The fast tier: no services, no slow tests (under two minutes on two cores).
+test-fast: env
+	$(BIN)/python -m pytest -q -m "not slow and not services"
+
 bench: env
 	$(BIN)/python benchmarks/world_data.py
 	$(BIN)/python benchmarks/models.py
 	$(BIN)/python benchmarks/interpret.py
+	$(BIN)/python benchmarks/channels_last.py
 
 # Launchers and the tracking server need the engines: run as root, like `make test`.
 bench-launchers: env services

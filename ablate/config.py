@@ -24,6 +24,7 @@ from ablate.tracking import TrackingConfig
 from ablate.world import WorldConfig
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+VARIANTS = tuple(sorted(p.stem for p in (CONF_DIR / "variant").glob("*.yaml")))  # A..F: conf/variant/ defines them
 
 
 @dataclass
@@ -130,3 +131,9 @@ def load(overrides: list[str] | tuple[str, ...] = ()) -> AppConfig:
     except (OmegaConfBaseException, HydraException) as err:
         raise ConfigError(one_line(err)) from None
     return to_object(cfg)
+
+
+def model_config(variant: str, *overrides: str) -> ModelConfig:
+    """The model of a variant as conf/ composes it (conf/variant/<variant>.yaml), with Hydra-style overrides:
+    `model_config("F", "model/feature_net=debug", "model.z_dim=8")`."""
+    return load([f"variant={variant}", *overrides]).model

@@ -40,6 +40,10 @@ class NonFiniteLoss(FloatingPointError):
     pass
 
 
+class Diverged(NonFiniteLoss):
+    """The loss stayed far above where it started: the run learns nothing and must not be called FINISHED."""
+
+
 @dataclass
 class TrainerConfig:
     steps: int = 300
@@ -53,6 +57,10 @@ class TrainerConfig:
     # torch.compile of the training forward and backward (inductor); its cache persists under
     # <data.root>/inductor, so a model shape is compiled once, not once per job
     compile: bool = False
+    # the run fails as diverged when the loss stays above this multiple of its first value for
+    # `divergence_steps` consecutive steps (0: never)
+    divergence: float = 100.0
+    divergence_steps: int = 20
     device: str = "cpu"  # cpu | cuda | auto (cuda when there is one)
     precision: str = "32"  # 32 | bf16 (autocast, GPU only: on a CPU bf16 ran five times slower than fp32)
     snapshot_every: int = 100  # steps between resumable snapshots in the job's folder (0: none)
@@ -63,6 +71,8 @@ class TrainerConfig:
         for k in ("steps", "batch_size", "eval_every", "threads", "devices", "nodes"):
             if getattr(self, k) < 1:
                 raise ValueError(f"trainer.{k} must be >= 1, got {getattr(self, k)}")
+        if self.divergence < 0 or self.divergence_steps < 1:
+            raise ValueError("trainer.divergence must be >= 0 (0: off) and trainer.divergence_steps >= 1")
         if self.snapshot_every < 0:
             raise ValueError(f"trainer.snapshot_every must be >= 0 (0: no snapshots), got {self.snapshot_every}")
         if self.device not in ("cpu", "cuda", "auto"):
@@ -340,6 +350,7 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     evaluate_on = lambda ds, keep=None: evaluate(model, torch.utils.data.DataLoader(ds, batch_size=cfg.batch_size),
                                                  weights, dt, cfg.channels_last, cfg.precision, keep)
     train_s = wait_s = 0.0  # the training steps' wall time, and the part of it spent waiting for batches
+    first_loss, above = None, 0
     for step in range(first, cfg.steps + 1):
         t0 = time.perf_counter()
         batch = _shard(next(batches), rank, world)
@@ -347,6 +358,12 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
         values = train_step(wrapped, batch, opt, weights, step, optim.grad_clip, cfg.channels_last, cfg.precision)
         sched.step()
         wait_s, train_s = wait_s + t1 - t0, train_s + time.perf_counter() - t0
+        first_loss = values["loss"] if first_loss is None else first_loss
+        above = above + 1 if cfg.divergence and values["loss"] > cfg.divergence * first_loss else 0
+        if above >= cfg.divergence_steps:
+            raise Diverged(f"the loss diverged: {values['loss']:.3g} at step {step}, above {cfg.divergence:g} x its "
+                           f"first value {first_loss:.3g} for {above} steps; lower optim.lr (now {optim.lr:g}) or "
+                           "raise trainer.divergence")
         if rank == 0:
             tracker.log_metrics({**{f"train/{k}": v for k, v in values.items()}, "train/lr": sched.get_last_lr()[0]}, step)
             if step % cfg.eval_every == 0 or step == cfg.steps:

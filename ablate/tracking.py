@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
-from ablate.fs import ensure_writable
+from ablate.fs import ensure_writable, locked
 
 
 class TrackingError(RuntimeError):
@@ -36,6 +36,7 @@ class TrackingConfig:
     experiment: str = "ablate"
     timeout_s: float = 5.0  # a dead server fails fast instead of MLflow's minutes of retries
     flush_every: int = 200  # buffered step metrics per log_batch
+    stale_after_s: float = 3600.0  # a RUNNING run of another host with no heartbeat for this long is an orphan
 
 
 def resolve_uri(cfg: TrackingConfig) -> str:
@@ -84,22 +85,67 @@ def open_store(cfg: TrackingConfig) -> Store:
     from mlflow import MlflowClient
 
     client = MlflowClient(tracking_uri=uri)
+    # a fresh sqlite file is created and migrated by its first user: two sweeps started at once on one store
+    # would race through the migrations (duplicate columns, existing tables), so they take turns here
+    guard = contextlib.nullcontext() if cfg.uri else locked(Path(cfg.root).expanduser().absolute())
     try:
-        exp = client.get_experiment_by_name(cfg.experiment)
-        if exp is not None:
-            exp_id = exp.experiment_id
-        else:  # artifacts beside the database, not in ./mlruns of whatever folder this runs from
-            where = None if cfg.uri else (Path(cfg.root).expanduser().absolute() / "artifacts").as_uri()
-            exp_id = client.create_experiment(cfg.experiment, artifact_location=where)
+        with guard:
+            exp = client.get_experiment_by_name(cfg.experiment)
+            if exp is not None:
+                exp_id = exp.experiment_id
+            else:  # artifacts beside the database, not in ./mlruns of whatever folder this runs from
+                where = None if cfg.uri else (Path(cfg.root).expanduser().absolute() / "artifacts").as_uri()
+                exp_id = client.create_experiment(cfg.experiment, artifact_location=where)
     except Exception as err:  # MLflow raises many kinds; the message is what the user needs
         first = str(err).strip().splitlines()[0] if str(err).strip() else err.__class__.__name__
         raise TrackingError(f"cannot open the tracking store {uri}: {first}") from None
     return Store(client, uri, exp_id)
 
 
+def owner_tags() -> dict[str, str]:
+    """Who trains a run: host, pid and start of this process, a heartbeat, and the SLURM job where there is one."""
+    from ablate.sweep.plan import me
+
+    tags = {"ablate.owner": me(), "ablate.heartbeat": f"{time.time():.0f}"}
+    if os.environ.get("SLURM_JOB_ID"):
+        tags["ablate.slurm_job_id"] = os.environ["SLURM_JOB_ID"]
+    return tags
+
+
 def start_parent(store: Store, name: str, tags: dict[str, str]) -> str:
-    run = store.client.create_run(store.experiment_id, run_name=name, tags={**tags, "ablate.role": "sweep"})
+    run = store.client.create_run(store.experiment_id, run_name=name,
+                                  tags={**tags, **owner_tags(), "ablate.role": "sweep"})
     return run.info.run_id
+
+
+def _alive(run, stale_after_s: float) -> bool:
+    from ablate.sweep.plan import owner_alive
+
+    beat = run.data.tags.get("ablate.heartbeat")  # a run of an older version has none: its start counts
+    beat_s = float(beat) if beat else run.info.start_time / 1000
+    return owner_alive(run.data.tags.get("ablate.owner"), beat_s, stale_after_s)
+
+
+def end_orphans(store: Store, stale_after_s: float) -> list[tuple[str, str]]:
+    """End KILLED every RUNNING run whose owner is gone (a process of this host that no longer exists, or no
+    heartbeat for stale_after_s): what a killed sweep leaves behind. A sweep's parent is alive while its owner
+    or any of its RUNNING children is. -> [(run id, reason)]."""
+    running = store.client.search_runs([store.experiment_id], "attributes.status = 'RUNNING'", max_results=5000)
+    alive = {r.info.run_id for r in running if _alive(r, stale_after_s)}
+    alive |= {r.data.tags["mlflow.parentRunId"] for r in running
+              if r.info.run_id in alive and "mlflow.parentRunId" in r.data.tags}
+    ended = []
+    for r in running:
+        if r.info.run_id in alive:
+            continue
+        owner = r.data.tags.get("ablate.owner", "an unknown process")
+        reason = (f"orphaned: its owner {owner} is gone (found {time.strftime('%Y-%m-%d %H:%M:%S')} by "
+                  f"{os.uname().nodename}); a rerun of the sweep trains it again")
+        store.client.set_tag(r.info.run_id, "ablate.error", reason)
+        store.client.set_tag(r.info.run_id, "ablate.killed_reason", reason)
+        store.client.set_terminated(r.info.run_id, status="KILLED")
+        ended.append((r.info.run_id, reason))
+    return ended
 
 
 def end_run(store: Store, run_id: str, status: str = "FINISHED") -> None:
@@ -146,8 +192,11 @@ class RunTracker:
             self.flush()
 
     def flush(self) -> None:
-        for i in range(0, len(self._buffer), 1000):  # MLflow's per-request limit
-            self.store.client.log_batch(self.run_id, metrics=self._buffer[i : i + 1000])
+        from mlflow.entities import RunTag
+
+        beat = [RunTag("ablate.heartbeat", f"{time.time():.0f}")]  # the owner lives: see end_orphans
+        for i in range(0, max(1, len(self._buffer)), 1000):  # MLflow's per-request limit
+            self.store.client.log_batch(self.run_id, metrics=self._buffer[i : i + 1000], tags=beat if i == 0 else [])
         self._buffer = []
 
     def log_params(self, params: dict[str, Any]) -> None:
@@ -170,11 +219,18 @@ class RunTracker:
         self.store.client.log_text(self.run_id, text, name)
 
 
-def run_status(store: Store, run_id: str) -> str | None:
+def prior_run(store: Store, run_id: str, stale_after_s: float):
+    """What the store knows of the run a job folder names (a `plan.Prior`), or None: deleted, or another store's."""
+    from ablate.sweep.plan import Prior
+
     try:
-        return store.client.get_run(run_id).info.status
-    except Exception:  # deleted, or from another store
+        r = store.client.get_run(run_id)
+    except Exception:  # MLflow raises several kinds for a missing run
         return None
+    # a SLURM job runs once at a time: a run of this very job id is its previous, preempted incarnation
+    requeued = bool(os.environ.get("SLURM_JOB_ID")) and r.data.tags.get("ablate.slurm_job_id") == os.environ["SLURM_JOB_ID"]
+    return Prior(run_id, r.info.status, r.data.tags.get("ablate.config_hash"), r.data.tags.get("mlflow.parentRunId"),
+                 r.info.status == "RUNNING" and not requeued and _alive(r, stale_after_s))
 
 
 @contextlib.contextmanager
@@ -184,7 +240,10 @@ def job_run(store: Store, name: str, tags: dict[str, str], parent_id: str | None
     re-raised. `resume`: the id of this job's earlier, unfinished run, which is RUNNING again instead of a new one."""
     if parent_id:
         tags = {**tags, "mlflow.parentRunId": parent_id}
+    tags = {**tags, **owner_tags()}
     if resume:
+        for k, v in owner_tags().items():
+            store.client.set_tag(resume, k, v)
         store.client.update_run(resume, status="RUNNING")
         with contextlib.suppress(Exception):
             store.client.delete_tag(resume, "ablate.error")

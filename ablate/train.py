@@ -21,6 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ablate.config import CONF_DIR, ConfigError, load, to_object
 from ablate.sweep.identity import PARENT_ENV, config_hash, flatten, git_commit
+from ablate.sweep.plan import Plan, Resume, Reuse, Skip, Train, plan_job
 from ablate.sweep.samples import SAMPLES_FILE, write_samples
 
 log = logging.getLogger("ablate.train")
@@ -49,36 +50,46 @@ def run_job(cfg: DictConfig) -> dict[str, float] | None:
             "ablate.git_commit": git_commit(), **{f"ablate.choice.{k}": v for k, v in choices.items()}}
     name = f"{choices.get('variant', 'custom')}-seed{app.seed}"
     run_file = out_dir / "mlflow_run_id"  # a requeued or restarted job finds its run here and resumes it
-    resume = run_file.read_text().strip() if run_file.exists() and rank == 0 else None
-    status = tracking.run_status(store, resume) if resume else None
-    if status is None:
-        resume = None  # no earlier run of this job (or one of another store, or deleted): start a new one
-    if status == "FINISHED":  # requeued after it had finished
-        done = resume
-    else:
-        done = None if resume or app.force or rank > 0 else tracking.finished_run(store, chash)
+    plan: Plan = Train()
+    if rank == 0:
+        if parent is None:  # a single run: what killed runs left RUNNING ends KILLED first (a sweep does it at start)
+            _end_orphans(store, app.tracking.stale_after_s)
+        prior_id = run_file.read_text().strip() if run_file.exists() else None
+        prior = tracking.prior_run(store, prior_id, app.tracking.stale_after_s) if prior_id else None
+        plan = plan_job(chash, parent, app.force, prior, None if app.force else tracking.finished_run(store, chash))
     if app.trainer.world_size > 1:
-        done = share(done)
+        plan = share(plan)
     if rank > 0:
-        return None if done else _train(app, out_dir, None, False)
-    if done and done == resume:
-        log.info("run %s of this job is FINISHED already", resume)
+        return None if isinstance(plan, (Skip, Reuse)) else _train(app, out_dir, None, False)
+    if isinstance(plan, Skip):
+        log.info("run %s of this job is FINISHED already", plan.run_id)
         return None
-    if done:
+    if isinstance(plan, Reuse):
         log.info("skip %s seed %s: run %s with the same config (hash %s) is FINISHED; force=true retrains",
-                 choices.get("variant"), app.seed, done, chash)
+                 choices.get("variant"), app.seed, plan.run_id, chash)
         if parent:  # this sweep's report still shows the job: a child that points at the run it reuses
-            tracking.reuse_run(store, done, name, {**tags, "ablate.reused_run": done}, parent)
+            tracking.reuse_run(store, plan.run_id, name, {**tags, "ablate.reused_run": plan.run_id}, parent)
         return None
+    resume = plan.run_id if isinstance(plan, Resume) else None
+    if isinstance(plan, Train) and plan.why:
+        log.warning("%s: starting a new run", plan.why)
     with tracking.job_run(store, name, tags, parent, app.tracking.flush_every, resume=resume) as run:
         if resume:
             log.info("resuming run %s from %s", resume, out_dir)
         else:
             out_dir.mkdir(parents=True, exist_ok=True)
             run_file.write_text(run.run_id + "\n")
+            (out_dir / "snapshot.pt").unlink(missing_ok=True)  # another run's training state is not this one's
             run.log_params(flatten(resolved))
             run.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
         return _train(app, out_dir, run, hc.mode == RunMode.MULTIRUN)
+
+
+def _end_orphans(store, stale_after_s: float) -> None:
+    from ablate import tracking
+
+    for run_id, reason in tracking.end_orphans(store, stale_after_s):
+        log.warning("run %s ended KILLED: %s", run_id, reason)
 
 
 def _parent(hc) -> str | None:
@@ -200,9 +211,9 @@ def main() -> None:
         _app()
     finally:  # Hydra skips on_multirun_end when a launcher's job died hard: the report must not depend on it
         parent = os.environ.get(PARENT_ENV)
-        if parent and os.environ.get("ABLATE_REPORTED") != parent:
-            from ablate.sweep.callbacks import finish_sweep
+        from ablate.sweep.callbacks import REPORTED, finish_sweep
 
+        if parent and parent not in REPORTED:
             try:
                 finish_sweep(load([o for o in _overrides(argv) if "," not in o]).tracking, parent)
             except Exception as err:  # never mask what stopped Hydra

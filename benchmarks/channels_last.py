@@ -22,6 +22,7 @@ from torch import nn
 from torch.nn import functional as F
 torch.manual_seed(0)
 torch.set_num_threads({threads})
+torch.use_deterministic_algorithms({deterministic}, warn_only=True)  # as engine.seed_everything sets it
 x = torch.randn(16, 32, 24, 24).contiguous(memory_format=torch.channels_last).requires_grad_()
 """
 OPS = {
@@ -37,6 +38,12 @@ OPS = {
     "cat_channels": "y = torch.cat([x, x * 2], 1)",
     "spatial_softmax": "y = torch.softmax(x.flatten(2), -1)",
     "relu_inplace": "y = torch.relu_(x * 1.0)",
+    "train_step_F": ("sys.path.insert(0, '.'); sys.path.insert(0, 'tests'); from ablate.config import load; "
+                     "from ablate.models import build_model; from ablate.engine import train_step; "
+                     "from ablate.losses import LossWeights; from models.test_models import fake_batch; "
+                     "a = load(['variant=F']); m = build_model(a.model, a.raster, a.world).to(memory_format=torch.channels_last); "
+                     "o = torch.optim.Adam(m.parameters()); b = fake_batch(16); "
+                     "[train_step(m, b, o, LossWeights(), s, channels_last=True) for s in range(3)]; y = x"),
     "driver_F": ("sys.path.insert(0, '.'); from ablate.config import load; from ablate.models import build_model; "
                  "a = load(['variant=F']); m = build_model(a.model, a.raster, a.world).to(memory_format=torch.channels_last); "
                  "inp = torch.rand(16, 17, 96, 96).contiguous(memory_format=torch.channels_last); "
@@ -44,8 +51,8 @@ OPS = {
 }
 
 
-def run(op: str, threads: int) -> int:
-    code = SETUP.format(threads=threads) + OPS[op] + "\ny.float().square().mean().backward()\n"
+def run(op: str, threads: int, deterministic: bool) -> int:
+    code = SETUP.format(threads=threads, deterministic=deterministic) + OPS[op] + "\ny.float().square().mean().backward()\n"
     return subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, timeout=600).returncode
 
 
@@ -59,8 +66,9 @@ def main() -> None:
 
     print(f"torch {torch.__version__}, {args.threads} threads, {args.tries} tries per op (exit codes)")
     for op in args.ops.split(","):
-        codes = [run(op, args.threads) for _ in range(args.tries)]
-        print(f"{op:>20}: {'ok' if not any(codes) else 'FAILS'} {codes}", flush=True)
+        for det in (False, True):
+            codes = [run(op, args.threads, det) for _ in range(args.tries)]
+            print(f"{op:>20} deterministic={det!s:<5}: {'ok' if not any(codes) else 'FAILS'} {codes}", flush=True)
 
 
 if __name__ == "__main__":

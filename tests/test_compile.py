@@ -13,13 +13,14 @@ sys.path.insert(0, "tests")
 from models.test_models import SMALL, fake_batch
 from ablate.engine import seed_everything, train_step
 from ablate.losses import LossWeights
-from ablate.models import build_model, variant
+from ablate.config import model_config
+from ablate.models import build_model
 from ablate.raster import RasterConfig
 from ablate.world import WorldConfig
 
 def make():
     seed_everything(0, 1)
-    m = build_model(variant("B", SMALL), RasterConfig(), WorldConfig())
+    m = build_model(model_config("B", *SMALL), RasterConfig(), WorldConfig())
     return m, torch.optim.Adam(m.parameters(), lr=1e-3)
 
 batch = fake_batch()

@@ -7,14 +7,15 @@ import torch
 
 from ablate.data import SplitConfig, build
 from ablate.data.dataset import DrivingDataset
-from ablate.engine import (MemoryTracker, NonFiniteLoss, OptimConfig, TrainerConfig, evaluate, fit, load_checkpoint, save_checkpoint,
+from ablate.engine import (Diverged, MemoryTracker, NonFiniteLoss, OptimConfig, TrainerConfig, evaluate, fit, load_checkpoint, save_checkpoint,
                            seed_everything, train_step)
 from ablate.losses import LossWeights
-from ablate.models import FEATURE_NETS, ModelConfig, build_model, variant
+from ablate.config import model_config
+from ablate.models import build_model
 from ablate.raster import RasterConfig
 from ablate.world import WorldConfig
 
-SMALL = ModelConfig(feature_net=FEATURE_NETS["debug"], agent_hidden=16, attention_hidden=16, z_dim=16)
+SMALL = ("model/feature_net=debug", "model.agent_hidden=16", "model.attention_hidden=16", "model.z_dim=16")
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +31,7 @@ def _batch(ds, n):
 
 
 def _model(name):
-    return build_model(variant(name, SMALL), RasterConfig(), WorldConfig())
+    return build_model(model_config(name, *SMALL), RasterConfig(), WorldConfig())
 
 
 @pytest.mark.slow
@@ -44,6 +45,23 @@ def test_a_small_batch_is_learnt_far_below_constant_velocity(data, name, steps):
         train_step(m, batch, opt, LossWeights(), step)
     ev = evaluate(m, [batch], LossWeights(), 0.2)
     assert ev["ade"] < 0.5 * ev["cv_ade"], {k: ev[k] for k in ("ade", "cv_ade", "loss_waypoint", "loss_offset")}
+
+
+@pytest.mark.slow
+def test_the_default_recipe_drives_below_constant_velocity_on_a_few_hundred_samples(tmp_path):
+    """The configured recipe (conf/: model, loss, optimiser) on the debug model learns 256 training scenes to below
+    constant velocity's ADE within a bounded number of steps: a step count, not a time."""
+    from ablate.config import load
+
+    app = load(["model/feature_net=debug", "data=smoke"])
+    ds = DrivingDataset(build(app.world, app.raster, SplitConfig(0, 256), tmp_path, "train", workers=1, progress=False))
+    seed_everything(0, 2)
+    m = build_model(app.model, app.raster, app.world)
+    cfg = TrainerConfig(steps=400, batch_size=16, eval_every=10**6, threads=2, snapshot_every=0)
+    fit(m, ds, [ds[0]], [ds[0]], cfg, app.optim, app.loss, MemoryTracker(), app.world.dt_s)
+    loader = torch.utils.data.DataLoader(ds, batch_size=64)
+    ev = evaluate(m, loader, app.loss, app.world.dt_s)
+    assert ev["ade"] < ev["cv_ade"], {k: ev[k] for k in ("ade", "cv_ade", "decision_ade_ratio", "rest_ade_ratio")}
 
 
 def test_same_seed_same_weights(data):
@@ -64,8 +82,17 @@ def test_non_finite_loss_stops_with_a_clear_message(data):
     batch = _batch(data["train"], 2)
     batch["ego_future"] = batch["ego_future"].clone()
     batch["ego_future"][0, 0, 3] = float("nan")  # a NaN speed label
-    with pytest.raises(NonFiniteLoss, match=r"the loss became nan at step 7 \(speed=nan\); lower trainer.lr or check the data"):
+    with pytest.raises(NonFiniteLoss, match=r"the loss became nan at step 7 \(speed=nan\); lower optim.lr or check the data"):
         train_step(m, batch, opt, LossWeights(), 7)
+
+
+def test_a_diverging_run_fails_instead_of_finishing(data, tmp_path):
+    seed_everything(0, 1)
+    cfg = TrainerConfig(steps=60, batch_size=4, eval_every=1000, threads=1, divergence=10.0, divergence_steps=5)
+    with pytest.raises(Diverged, match=r"the loss diverged: .* above 10 x its first value .*lower optim.lr \(now 1e\+06\)"):
+        fit(_model("A"), data["train"], data["val"], data["test"], cfg, OptimConfig(lr=1e6), LossWeights(), MemoryTracker(),
+            0.2, tmp_path / "model.pt")
+    assert not (tmp_path / "model.pt").exists()  # no checkpoint of a diverged run
 
 
 def test_fit_logs_validation_and_test_and_saves_a_loadable_checkpoint(data, tmp_path):

@@ -66,3 +66,18 @@ def test_a_dead_server_fails_fast_with_one_line():
 def test_an_unwritable_root_is_refused():
     with pytest.raises(TrackingError, match="cannot write the tracking store under /proc/ablate-runs"):
         resolve_uri(TrackingConfig(root="/proc/ablate-runs"))
+
+
+@pytest.mark.slow
+def test_two_processes_creating_one_fresh_store_at_once_both_succeed(tmp_path):
+    """A fresh sqlite store is created and migrated once: concurrent first users take turns (without the lock,
+    MLflow's migrations collide: `duplicate column name: step`, `table ... already exists`)."""
+    code = ("import sys; from ablate.tracking import TrackingConfig, open_store; "
+            "s = open_store(TrackingConfig(root=sys.argv[1], experiment='x')); print(s.experiment_id)")
+    for attempt in range(3):
+        root = tmp_path / f"runs{attempt}"
+        procs = [subprocess.Popen([sys.executable, "-c", code, str(root)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                  text=True) for _ in range(3)]
+        outs = [p.communicate(timeout=120) for p in procs]
+        assert all(p.returncode == 0 for p in procs), [err[-1500:] for _, err in outs]
+        assert len({out.strip() for out, _ in outs}) == 1  # one experiment, the same id for all

@@ -1,18 +1,18 @@
-"""Typed model configuration; variants A-F are presets of it. Impossible combinations fail here."""
+"""Typed model configuration. Variants A-F are presets of it in conf/variant/ (the only place they are defined,
+composed by `ablate.config.load`); impossible combinations fail here."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
+from ablate.models.bottleneck import POOLING
 from ablate.nn.attention import ATTENTION
 from ablate.nn.posenc import POSENC
 
 BOTTLENECKS = ("none", "bottleneck")
-POOLINGS = ("sum", "mean", "weighted")
 PERCEPTIONS = ("none", "rnn")
 EGO_SPEEDS = ("none", "plane", "cv_prior")
 NORMS = ("batch", "group")
-VARIANTS = ("A", "B", "C", "D", "E", "F")
 
 
 def _choice(key: str, value: str, valid) -> None:
@@ -57,7 +57,7 @@ class ModelConfig:
     attention_hidden: int = 32
     bottleneck: str = "none"  # none | bottleneck
     z_dim: int = 32  # size of z, the bottleneck vector
-    pooling: str = "mean"  # mean (the text: "an average pooling layer") | sum (eq. 2) | weighted: sum_i alpha_i g([f_i; v_i])
+    pooling: str = "mean"  # POOLING (models/bottleneck.py): mean (the paper's text), sum (eq. 2), weighted, max
     bottleneck_input: str = "all"  # channel group feeding the bottleneck's FeatureNet ("all" = every channel, I)
     dense_input: str = "dense"  # channel group of the dense branch (S)
     object_input: str = "objects"  # channel group of the object branch (O)
@@ -76,7 +76,7 @@ class ModelConfig:
         ATTENTION.check(self.attention)
         POSENC.check(self.posenc)
         _choice("bottleneck", self.bottleneck, BOTTLENECKS)
-        _choice("pooling", self.pooling, POOLINGS)
+        POOLING.check(self.pooling)
         _choice("perception", self.perception, PERCEPTIONS)
         _choice("ego_speed", self.ego_speed, EGO_SPEEDS)
         _choice("attention_norm", self.attention_norm, NORMS)
@@ -95,29 +95,3 @@ class ModelConfig:
         for k in ("z_dim", "agent_hidden", "attention_hidden"):
             if getattr(self, k) < 1:
                 raise ValueError(f"model.{k} must be >= 1, got {getattr(self, k)}")
-
-
-def variant(name: str, base: ModelConfig | None = None) -> ModelConfig:
-    """The paper's Fig. 6 ablation as presets over `base` (default sizes when None)."""
-    base = base or ModelConfig()
-    presets = {
-        "A": {},
-        "B": {"attention": "mlp"},
-        "C": {"attention": "mlp", "bottleneck": "bottleneck"},
-        "D": {"attention": "mlp", "bottleneck": "bottleneck", "perception": "rnn"},
-        "E": {"attention": "atrous", "bottleneck": "bottleneck", "perception": "rnn"},
-        "F": {"attention": "atrous", "bottleneck": "bottleneck", "perception": "rnn", "posenc": "fourier"},
-    }
-    if name not in presets:
-        raise ValueError(f"unknown variant {name!r}; valid: {', '.join(VARIANTS)}")
-    keep = {k: getattr(base, k) for k in ("feature_net", "attention_hidden", "z_dim", "pooling", "bottleneck_input",
-                                           "dense_input", "object_input", "agent_hidden", "rnn_kernel", "ego_speed",
-                                           "attention_norm")}
-    return replace(ModelConfig(**keep), **presets[name])
-
-
-FEATURE_NETS = {
-    "cpu": FeatureNetConfig(),
-    "paper": FeatureNetConfig(width=32, out_channels=128, stride=8, blocks=2, dilations=[1, 2, 4, 8]),
-    "debug": FeatureNetConfig(width=8, out_channels=8, stride=4, blocks=1, dilations=[1]),
-}

@@ -15,12 +15,13 @@ import torch
 from torch import nn
 
 from ablate.models import decode
+from ablate.models.bottleneck import POOLING, Bottleneck
 from ablate.models.config import ModelConfig
 from ablate.models.featurenet import FeatureNet
 from ablate.models.grid import Grid
 from ablate.models.rnn import AgentRNN, PerceptionRNN
 from ablate.nn.attention import ATTENTION, attend
-from ablate.nn.posenc import POSENC, fourier_basis
+from ablate.nn.posenc import POSENC
 
 
 @dataclass
@@ -58,14 +59,11 @@ class Driver(nn.Module):
             self.perception_rnn = PerceptionRNN(d, cfg.agent_hidden, steps, cfg.rnn_kernel)
         c_att = d * (2 if self.perception else 1)  # f'_i = [f_i; a_i]
         self.attention = ATTENTION.build(cfg.attention, c_att, cfg.attention_hidden, cfg.attention_norm)
-        self.bottleneck = cfg.bottleneck != "none"
-        if self.bottleneck:
-            pe = POSENC.build(cfg.posenc, d)
-            self.register_buffer("basis", fourier_basis(grid.h, grid.w, pe) if pe else torch.zeros(0, grid.h, grid.w),
-                                 persistent=False)
-            self.g = nn.Sequential(nn.Conv2d(c_att + pe, cfg.attention_hidden, 1), nn.ReLU(inplace=True),
-                                   nn.Conv2d(cfg.attention_hidden, cfg.z_dim, 1))  # g_MLP per location
-            self.dense_features = FeatureNet(len(channels["dense"]), fn)  # F_S
+        self.bottleneck = None
+        if cfg.bottleneck != "none":
+            self.bottleneck = Bottleneck(c_att, cfg.attention_hidden, cfg.z_dim, POOLING.build(cfg.pooling),
+                                         POSENC.build(cfg.posenc, d, grid.h, grid.w),
+                                         FeatureNet(len(channels["dense"]), fn))  # F_S
             c_ctx = d + cfg.z_dim
         else:
             c_ctx = c_att
@@ -87,8 +85,8 @@ class Driver(nn.Module):
             object_logits = self.perception_rnn(a_o)
             f = torch.cat([f, a_o], 1)  # (B, 2d, h, w)
         alpha = self.attention(f) if self.attention is not None else None
-        if self.bottleneck:
-            ctx = torch.cat([self.dense_features(x[:, self.idx_dense]), self._z(f, alpha)], 1)
+        if self.bottleneck is not None:
+            ctx = self.bottleneck(f, alpha, x[:, self.idx_dense])  # [F_S; tile(z)]
         elif alpha is not None:
             ctx = attend(alpha, f)
         else:
@@ -122,19 +120,6 @@ class Driver(nn.Module):
         d2 = (rows[None, None, :, None] - fr[..., None, None]) ** 2 + (cols[None, None, None, :] - fc[..., None, None]) ** 2
         log_prior = -0.5 * d2  # (B, K, h, w): a Gaussian of sigma one cell, in log space
         return torch.cat([plane, log_prior.exp().unsqueeze(2)], 2), self.prior_gain * log_prior, self.grid.to_cells(cv)
-
-    def _z(self, f: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
-        """z = sum_i g([a_i; v_i]) (paper eq. 2), mean, or sum_i alpha_i g([f_i; v_i]); tiled onto the grid."""
-        b, _, h, w = f.shape
-        inp = f if self.cfg.pooling == "weighted" else attend(alpha, f)
-        if self.basis.shape[0]:
-            inp = torch.cat([inp, self.basis.expand(b, -1, -1, -1)], 1)
-        g = self.g(inp)  # (B, z, h, w)
-        if self.cfg.pooling == "weighted":
-            z = (g * alpha.unsqueeze(1)).sum((2, 3))
-        else:
-            z = g.sum((2, 3)) / (h * w if self.cfg.pooling == "mean" else 1)
-        return z[:, :, None, None].expand(-1, -1, h, w)  # (B, z, h, w)
 
     def _decode(self, raw, alpha, alpha_o, object_logits, cv=None) -> DriverOutput:
         b, k, _, h, w = raw.shape

@@ -1,12 +1,14 @@
-"""Positional encodings appended to the attended features before the bottleneck (paper sec. 3.2)."""
+"""Positional encodings appended to the attended features before the bottleneck (paper sec. 3.2). Each registry
+entry builds a module that appends its `channels` planes to a (B, C, h, w) input."""
 
 from __future__ import annotations
 
 import torch
+from torch import nn
 
 from ablate.nn.registry import Registry
 
-POSENC: Registry[int] = Registry("positional encoding")
+POSENC: Registry[nn.Module] = Registry("positional encoding")
 
 
 def fourier_basis(h: int, w: int, d: int) -> torch.Tensor:
@@ -22,11 +24,30 @@ def fourier_basis(h: int, w: int, d: int) -> torch.Tensor:
     return torch.cat([xs.sin(), xs.cos(), ys.sin(), ys.cos()], 0).float()
 
 
+class NoEncoding(nn.Module):
+    channels = 0
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x
+
+
+class FourierEncoding(nn.Module):
+    """[x_i; v_i]: the Fourier basis of the cell's position appended to its features."""
+
+    def __init__(self, d: int, h: int, w: int) -> None:
+        super().__init__()
+        self.channels = d
+        self.register_buffer("basis", fourier_basis(h, w, d), persistent=False)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.cat([x, self.basis.expand(len(x), -1, -1, -1)], 1)  # (B, C + d, h, w)
+
+
 @POSENC.register("none")
-def _none(d: int) -> int:
-    return 0
+def _none(d: int, h: int, w: int) -> nn.Module:
+    return NoEncoding()
 
 
 @POSENC.register("fourier")
-def _fourier(d: int) -> int:
-    return d
+def _fourier(d: int, h: int, w: int) -> nn.Module:
+    return FourierEncoding(d, h, w)

@@ -14,6 +14,7 @@ from omegaconf import DictConfig, OmegaConf
 from ablate.sweep.identity import PARENT_ENV, git_commit
 
 log = logging.getLogger("ablate.sweep")
+REPORTED: set[str] = set()  # the sweeps whose report this process wrote (on_multirun_end, or ablate-train's exit)
 
 
 def _tracking(config: DictConfig):
@@ -28,7 +29,10 @@ class SweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         from ablate import tracking
 
-        store = tracking.open_store(_tracking(config))  # creates the sqlite file once, before parallel jobs
+        cfg = _tracking(config)
+        store = tracking.open_store(cfg)  # creates the sqlite file once, before parallel jobs
+        for run_id, reason in tracking.end_orphans(store, cfg.stale_after_s):  # what killed sweeps left RUNNING
+            log.warning("run %s ended KILLED: %s", run_id, reason)
         sweep_dir = Path(config.hydra.sweep.dir)
         overrides = " ".join(config.hydra.overrides.task)
         parent = tracking.start_parent(store, sweep_dir.name, {"ablate.sweep_dir": str(sweep_dir.absolute()),
@@ -64,9 +68,9 @@ def finish_sweep(cfg, parent: str) -> None:
     from ablate import tracking
     from ablate.sweep.report import write_report
 
-    if os.environ.get("ABLATE_REPORTED") == parent:
+    if parent in REPORTED:
         return
-    os.environ["ABLATE_REPORTED"] = parent
+    REPORTED.add(parent)
     store = tracking.open_store(cfg)
     rep = write_report(store, parent, Path(cfg.root) / "reports")
     print(rep.markdown)

@@ -4,11 +4,12 @@ defaults:
   - override /data: smoke
   - override /trainer: smoke
   - override /model/feature_net: debug
+  - override /hydra/launcher: local   # trainer=smoke runs one thread per job: two jobs at once on two cores
 hydra:
   mode: MULTIRUN
   sweeper:
     params:
-      variant: A,B,C,D,E,F
+      variant: F,E,D,C,B,A   # the slowest first: no core idles at the end
       seed: 0
 interpret:  # a lighter interpretability pass: the panel stays complete
   counterfactuals: 16

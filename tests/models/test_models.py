@@ -6,12 +6,15 @@ import pytest
 import torch
 
 from ablate.losses import LossWeights, targets, total
-from ablate.models import FEATURE_NETS, VARIANTS, ModelConfig, build_model, variant
+from ablate.config import VARIANTS, model_config
+from ablate.models import ModelConfig, build_model
+from ablate.models.bottleneck import POOLING
 from ablate.nn import ATTENTION, fourier_basis, spatial_softmax
 from ablate.raster import RasterConfig
 from ablate.world import WorldConfig
 
-SMALL = ModelConfig(feature_net=FEATURE_NETS["debug"], agent_hidden=8, attention_hidden=8, z_dim=8)
+SMALL = ("model/feature_net=debug", "model.agent_hidden=8", "model.attention_hidden=8", "model.z_dim=8")
+DEBUG_D = 8  # conf/model/feature_net/debug.yaml: out_channels
 
 
 def fake_batch(n=2, size=96, seed=0):
@@ -32,9 +35,9 @@ def fake_batch(n=2, size=96, seed=0):
             "ego_future": fut, "ego_past": past}
 
 
-def model(name, base=SMALL):
+def model(name, *overrides):
     torch.manual_seed(0)
-    return build_model(variant(name, base), RasterConfig(), WorldConfig())
+    return build_model(model_config(name, *SMALL, *overrides), RasterConfig(), WorldConfig())
 
 
 @pytest.mark.parametrize("name", VARIANTS)
@@ -42,7 +45,7 @@ def test_output_shapes_and_normalisation(name):
     m = model(name)
     b = fake_batch()
     out = m(b["inputs"], b["ego_past"][:, -1, 3])
-    h = w = 96 // SMALL.feature_net.stride
+    h = w = 96 // 4  # the debug FeatureNet's stride
     assert out.waypoint_logits.shape == (2, 10, h, w) and out.offset.shape == (2, 10, 2, h, w)
     assert out.waypoints.shape == (2, 10, 2) and out.headings.shape == (2, 10) and out.speeds.shape == (2, 10)
     heat = torch.softmax(out.waypoint_logits.flatten(2), -1)
@@ -67,7 +70,9 @@ def test_every_parameter_receives_a_gradient(name):
 
 
 def test_presets_hold_the_papers_modules():
-    cfg = {n: variant(n) for n in VARIANTS}
+    """conf/variant/ against the paper's Fig. 6 table."""
+    assert VARIANTS == ("A", "B", "C", "D", "E", "F")
+    cfg = {n: model_config(n) for n in VARIANTS}
     assert [cfg[n].attention for n in VARIANTS] == ["none", "mlp", "mlp", "mlp", "atrous", "atrous"]
     assert [cfg[n].bottleneck for n in VARIANTS] == ["none", "none"] + ["bottleneck"] * 4
     assert [cfg[n].perception for n in VARIANTS] == ["none"] * 3 + ["rnn"] * 3
@@ -75,10 +80,20 @@ def test_presets_hold_the_papers_modules():
     mods = {n: {k for k, _ in model(n).named_children()} for n in VARIANTS}
     assert mods["A"] == {"features", "agent"}
     assert mods["B"] == {"features", "attention", "agent"}
-    assert mods["C"] == {"features", "attention", "g", "dense_features", "agent"}
+    assert mods["C"] == {"features", "attention", "bottleneck", "agent"}
     assert mods["D"] == mods["C"] | {"object_features", "object_attention", "perception_rnn"}
-    assert model("F").basis.shape[0] == SMALL.feature_net.out_channels and model("E").basis.shape[0] == 0
+    assert model("F").bottleneck.posenc.channels == DEBUG_D and model("E").bottleneck.posenc.channels == 0
     assert type(model("E").attention.logits).__name__ == "AtrousLogits"
+
+
+@pytest.mark.parametrize("pooling", POOLING.names())
+def test_every_pooling_kind_trains_every_parameter(pooling):
+    m = model("F", f"model.pooling={pooling}")
+    batch = fake_batch()
+    out = m(batch["inputs"], batch["ego_past"][:, -1, 3])
+    total(out, targets(batch, m.grid, m.steps), LossWeights())[0].backward()
+    assert type(m.bottleneck.pool) is type(POOLING.build(pooling))
+    assert not [n for n, p in m.named_parameters() if p.grad is None or p.grad.abs().sum() == 0]
 
 
 def test_parameter_counts_grow_as_components_are_added():
@@ -129,7 +144,7 @@ def test_grid_round_trip():
     ({"posenc": "fourier"}, "model.posenc encodes positions for the bottleneck"),
     ({"bottleneck": "bottleneck"}, "model.bottleneck needs an attention kind"),
     ({"attention": "global"}, "unknown attention kind 'global'; valid: none, mlp, local, atrous"),
-    ({"pooling": "max"}, "model.pooling: unknown option 'max'; valid: sum, mean, weighted"),
+    ({"pooling": "median"}, "unknown pooling 'median'; valid: mean, sum, weighted, max"),
     ({"perception": "rnn"}, "model.perception feeds A_O into the bottleneck branch"),
     ({"rnn_kernel": 2}, "model.rnn_kernel must be an odd size"),
 ])
@@ -143,8 +158,6 @@ def test_build_refuses_what_the_raster_cannot_give():
         build_model(ModelConfig(feature_net={"stride": 8}), RasterConfig(size_px=100), WorldConfig())
     no_objects = RasterConfig(groups={"dense": ["roadmap", "route"]})
     with pytest.raises(ValueError, match="model.perception=rnn needs its object channels"):
-        build_model(variant("D"), no_objects, WorldConfig())
-    with pytest.raises(ValueError, match="unknown variant 'G'"):
-        variant("G")
+        build_model(model_config("D"), no_objects, WorldConfig())
     with pytest.raises(ValueError, match="channel group 'lidar' is not defined"):
         build_model(ModelConfig(bottleneck_input="lidar"), RasterConfig(), WorldConfig())

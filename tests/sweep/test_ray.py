@@ -12,7 +12,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from services import free_port  # noqa: E402
 from test_train import TINY, children, train  # noqa: E402
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.services]
 RAY = str(Path(sys.executable).parent / "ray")
 
 

@@ -14,7 +14,7 @@ from test_train import TINY, train  # noqa: E402
 from ablate.sweep.report import collect  # noqa: E402
 from ablate.tracking import TrackingConfig, open_store  # noqa: E402
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.services]
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ from test_train import TINY, children, train  # noqa: E402
 
 from ablate.tracking import TrackingConfig, open_store  # noqa: E402
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.services]
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from ablate.models import VARIANTS
+from ablate.config import VARIANTS
 
 sys.path.insert(0, str(Path(__file__).parent))
 from browser import Browser  # noqa: E402
@@ -67,6 +67,7 @@ def test_every_attention_run_logged_its_artifacts_and_they_open(smoke):
         assert ("gallery_objects.png" in {p.name for p in local.iterdir()}) == (v in ("D", "E", "F"))
 
 
+@pytest.mark.services
 def test_the_sweep_page_loads_in_a_real_browser(smoke):
     tmp, _ = smoke
     s, parents, _ = children(tmp)
@@ -84,6 +85,7 @@ def test_the_sweep_page_loads_in_a_real_browser(smoke):
     assert shot.std() > 10 and (shot < 200).mean() > 0.05, "the screenshot is blank"
 
 
+@pytest.mark.services
 def test_the_browser_check_catches_a_broken_page(tmp_path):
     bad = tmp_path / "bad.html"
     bad.write_text("<!doctype html><html><head><link rel='icon' href='data:,'></head><body><p>x</p>"

@@ -8,7 +8,6 @@ from pathlib import Path
 import pytest
 
 from ablate.config import ConfigError, load
-from ablate.models import VARIANTS, variant
 from ablate.sweep.report import collect
 from ablate.tracking import TrackingConfig, open_store
 
@@ -34,14 +33,6 @@ def children(tmp: Path):
     return s, parents, [s.client.search_runs([s.experiment_id], f"tags.mlflow.parentRunId = '{p.info.run_id}'") for p in parents]
 
 
-@pytest.mark.parametrize("name", VARIANTS)
-def test_every_variant_composes_to_the_papers_components(name):
-    cfg = load([f"variant={name}"]).model
-    want = variant(name)
-    assert (cfg.attention, cfg.bottleneck, cfg.perception, cfg.posenc) == \
-           (want.attention, want.bottleneck, want.perception, want.posenc)
-
-
 @pytest.mark.parametrize("name", ["smoke", "ablation", "paper", "recipe"])
 def test_every_experiment_composes(name):
     cfg = load([f"experiment={name}"])
@@ -53,7 +44,7 @@ def test_every_experiment_composes(name):
 BAD = [
     (["variant=G"], "Could not find 'variant/G'; available options: A, B, C, D, E, F"),
     (["model/attention=global"], "Could not find 'model/attention/global'; available options: atrous, local, mlp, none"),
-    (["model/bottleneck=vae"], "Could not find 'model/bottleneck/vae'; available options: bottleneck, none"),
+    (["model/bottleneck=vae"], "Could not find 'model/bottleneck/vae'; available options: bottleneck, max, none"),
     (["model/posenc=learned"], "Could not find 'model/posenc/learned'; available options: fourier, none"),
     (["model/perception=lstm"], "Could not find 'model/perception/lstm'; available options: none, rnn"),
     (["trainer.stepz=3"], "trainer.stepz: Key 'stepz' not in 'TrainerConfig'; did you mean 'steps'?"),

@@ -1,0 +1,98 @@
+"""What a job does, decided from facts alone (no MLflow here): resume its own run, skip, reuse another run's
+result, or train a new run. `ablate.train.run_job` gathers the facts and carries the decision out.
+
+A job folder names the run it started (`mlflow_run_id`). A requeued or restarted job resumes that run, but only
+when the run is this job's: the same config hash, the same sweep parent, and no live process owning it. A
+reused folder with another config, another sweep's run, or a run some live process still trains gets a new run
+instead, so two trainings never mix in one run.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class Prior:
+    """The run this job's folder names, as the store has it."""
+
+    run_id: str
+    status: str  # RUNNING, FINISHED, FAILED, KILLED
+    config_hash: str | None
+    parent: str | None
+    owner_alive: bool  # a live process (here, or with a fresh heartbeat elsewhere) owns it
+
+
+@dataclass(frozen=True)
+class Resume:
+    run_id: str
+
+
+@dataclass(frozen=True)
+class Skip:
+    run_id: str  # this job's own run finished already
+
+
+@dataclass(frozen=True)
+class Reuse:
+    run_id: str  # another FINISHED run with this config: the sweep's report points at it
+
+
+@dataclass(frozen=True)
+class Train:
+    why: str = ""  # why an earlier run of this folder is not resumed, if there was one
+
+
+Plan = Resume | Skip | Reuse | Train
+
+
+def plan_job(config_hash: str, parent: str | None, force: bool, prior: Prior | None, finished: str | None) -> Plan:
+    """prior: the run the job folder names (None: none, or not in this store); finished: a FINISHED, trained run
+    with the same config hash anywhere in the experiment (None: none)."""
+    why = ""
+    if prior is not None:
+        if prior.config_hash != config_hash:
+            why = f"run {prior.run_id} in this job's folder has another config (hash {prior.config_hash})"
+        elif prior.parent != parent:
+            why = f"run {prior.run_id} in this job's folder belongs to another sweep ({prior.parent})"
+        elif prior.status == "FINISHED":
+            return Skip(prior.run_id)
+        elif prior.owner_alive:
+            why = f"run {prior.run_id} in this job's folder is still trained by a live process"
+        else:
+            return Resume(prior.run_id)
+    if finished is not None and not force:
+        return Reuse(finished)
+    return Train(why)
+
+
+# -- owners: which process trains a run, and whether it still lives ------------------------------------------
+
+def _start_ticks(pid: int) -> str | None:
+    """The process's start time in clock ticks since boot (field 22 of /proc/<pid>/stat): with the pid it names
+    one process, not whichever later reuses the number."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return stat.rsplit(")", 1)[1].split()[19]
+
+
+def me() -> str:
+    """host:pid:start of this process."""
+    return f"{os.uname().nodename}:{os.getpid()}:{_start_ticks(os.getpid())}"
+
+
+def owner_alive(owner: str | None, heartbeat_s: float | None, stale_after_s: float, now: float | None = None) -> bool:
+    """On this host: the owning process exists (same pid, same start). Elsewhere (a cluster node): its last
+    heartbeat is younger than stale_after_s. A run with neither is not alive."""
+    if owner:
+        host, pid, start = (owner.split(":") + ["", "", ""])[:3]
+        if host == os.uname().nodename:
+            return pid.isdigit() and _start_ticks(int(pid)) == start
+    if heartbeat_s is None:
+        return False
+    return (now if now is not None else time.time()) - heartbeat_s < stale_after_s

@@ -1,0 +1,78 @@
+"""The job plan as a pure decision, and the owners behind it: resume only this job's own run; orphans end KILLED."""
+
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+from ablate.sweep.plan import Prior, Resume, Reuse, Skip, Train, me, owner_alive, plan_job
+from ablate.tracking import TrackingConfig, end_orphans, job_run, open_store, prior_run, start_parent
+
+
+def prior(status="RUNNING", chash="h", parent="p", alive=False):
+    return Prior("r1", status, chash, parent, alive)
+
+
+@pytest.mark.parametrize("args, want", [
+    (("h", "p", False, None, None), Train()),
+    (("h", "p", False, None, "done"), Reuse("done")),
+    (("h", "p", True, None, "done"), Train()),
+    (("h", "p", False, prior(), "done"), Resume("r1")),  # a requeued job resumes its own run
+    (("h", "p", True, prior(), None), Resume("r1")),  # force retrains a config, not a half-trained job
+    (("h", "p", False, prior("FINISHED"), None), Skip("r1")),
+    (("h", "p", False, prior("FAILED"), None), Resume("r1")),
+    (("h", None, False, prior(parent=None), None), Resume("r1")),  # a single run in a fixed hydra.run.dir
+])
+def test_the_plan(args, want):
+    assert plan_job(*args) == want
+
+
+@pytest.mark.parametrize("p, why", [
+    (prior(chash="other"), "has another config"),
+    (prior(parent="another sweep"), "belongs to another sweep"),
+    (prior(alive=True), "still trained by a live process"),
+    (prior("FINISHED", chash="other"), "has another config"),  # a finished run of another config is not this job's
+])
+def test_a_run_that_is_not_this_jobs_is_never_resumed(p, why):
+    plan = plan_job("h", "p", False, p, None)
+    assert isinstance(plan, Train) and why in plan.why
+    assert plan_job("h", "p", False, p, "done") == Reuse("done")
+
+
+def test_owners_are_alive_while_their_process_is():
+    assert owner_alive(me(), None, 60.0)
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    host = os.uname().nodename
+    with open(f"/proc/{child.pid}/stat") as f:
+        start = f.read().rsplit(")", 1)[1].split()[19]
+    owner = f"{host}:{child.pid}:{start}"
+    assert owner_alive(owner, None, 60.0)
+    child.kill()
+    child.wait()
+    assert not owner_alive(owner, None, 60.0)
+    assert not owner_alive(f"{host}:{os.getpid()}:1", None, 60.0)  # the same pid, another start: a reused number
+    now = time.time()
+    assert owner_alive("node7:12:34", now - 10, 60.0, now) and not owner_alive("node7:12:34", now - 100, 60.0, now)
+
+
+def test_a_killed_sweeps_runs_end_killed_and_live_ones_stay(tmp_path):
+    cfg = TrackingConfig(root=str(tmp_path / "runs"))
+    store = open_store(cfg)
+    code = ("import os, sys; from ablate.tracking import TrackingConfig, open_store, start_parent, job_run; "
+            f"s = open_store(TrackingConfig(root={cfg.root!r})); p = start_parent(s, 'killed', {{}}); "
+            "cm = job_run(s, 'A-seed0', {'ablate.config_hash': 'h'}, p); run = cm.__enter__(); "
+            "print(p, run.run_id, flush=True); os.kill(os.getpid(), 9)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == -9, res.stderr[-2000:]
+    dead_parent, dead_child = res.stdout.split()
+    live_parent = start_parent(store, "live", {})
+    with job_run(store, "B-seed0", {"ablate.config_hash": "h2"}, live_parent) as live:
+        ended = dict(end_orphans(store, cfg.stale_after_s))
+        assert set(ended) == {dead_parent, dead_child}
+        assert store.client.get_run(live.run_id).info.status == "RUNNING"
+    for rid in (dead_parent, dead_child):
+        r = store.client.get_run(rid)
+        assert r.info.status == "KILLED" and "orphaned: its owner" in r.data.tags["ablate.error"]
+    assert prior_run(store, dead_child, cfg.stale_after_s).owner_alive is False
