@@ -34,7 +34,7 @@ def forward(model: Driver, inputs: np.ndarray, speeds: np.ndarray, batch: int = 
     out: dict[str, list[np.ndarray]] = {"attention": [], "object_attention": [], "waypoints": []}
     for i in range(0, len(inputs), batch):
         o = model(torch.from_numpy(np.array(inputs[i : i + batch])),  # a writable copy of a memory-map slice
-                  torch.from_numpy(np.asarray(speeds[i : i + batch], np.float32)))
+                  torch.from_numpy(np.array(speeds[i : i + batch], np.float32)))
         for k in out:
             v = getattr(o, k)
             if v is not None:

@@ -154,3 +154,19 @@ def test_a_single_run_is_its_own_top_level_run(tmp_path):
     s = store(tmp_path)
     runs = s.client.search_runs([s.experiment_id])
     assert len(runs) == 1 and runs[0].info.status == "FINISHED" and "mlflow.parentRunId" not in runs[0].data.tags
+
+
+def test_a_reused_job_folder_with_another_config_trains_a_new_run(tmp_path):
+    """The job folder names an earlier run (mlflow_run_id); a different config in the same hydra.run.dir must not
+    'resume' it: the new config trains in a run of its own and the earlier run keeps its own metrics."""
+    first = train(tmp_path, "variant=A", *TINY, sweep="fixed")
+    assert first.returncode == 0, first.stderr[-3000:]
+    second = train(tmp_path, "variant=B", *TINY, sweep="fixed")
+    assert second.returncode == 0, second.stderr[-3000:]
+    assert "has another config" in second.stdout + second.stderr
+    s = store(tmp_path)
+    runs = {r.data.tags["ablate.variant"]: r for r in s.client.search_runs([s.experiment_id])}
+    assert set(runs) == {"A", "B"} and all(r.info.status == "FINISHED" for r in runs.values())
+    assert runs["B"].data.params["model.attention"] == "mlp" and runs["A"].data.params["model.attention"] == "none"
+    history = s.client.get_metric_history(runs["A"].info.run_id, "train.loss")
+    assert sorted(m.step for m in history) == [1, 2, 3]  # one training's steps, not two interleaved
