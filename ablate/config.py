@@ -42,6 +42,8 @@ class AppConfig:
     force: bool = False
 
     def __post_init__(self) -> None:
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
         self.raster.check_horizon(self.world.speed_limit_mps[1], self.world.horizon_s)
         from ablate.models.build import check_compatible
 
@@ -123,13 +125,18 @@ def to_object(cfg: DictConfig) -> AppConfig:
         raise ConfigError(str(err)) from None
 
 
-def load(overrides: list[str] | tuple[str, ...] = ()) -> AppConfig:
-    """Compose conf/config.yaml with Hydra-style overrides (`raster=paper world.dt_s=0.1`) and validate."""
+def load(overrides: list[str] | tuple[str, ...] = (), hydra_overrides: list[str] | tuple[str, ...] = ()) -> AppConfig:
+    """Compose conf/config.yaml with Hydra-style overrides (`raster=paper world.dt_s=0.1`) and validate.
+    hydra_overrides (`hydra/launcher=local`, `hydra.launcher.n_jobs=2`) are composed too, so that an unknown
+    launcher or a typo there fails here, but they do not reach the AppConfig."""
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            cfg = compose(config_name="config", overrides=list(overrides))
+            cfg = compose(config_name="config", overrides=list(overrides) + list(hydra_overrides),
+                          return_hydra_config=bool(hydra_overrides))
     except (OmegaConfBaseException, HydraException) as err:
         raise ConfigError(one_line(err)) from None
+    if hydra_overrides:
+        cfg = OmegaConf.masked_copy(cfg, [k for k in cfg.keys() if k != "hydra"])
     return to_object(cfg)
 
 

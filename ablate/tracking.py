@@ -39,8 +39,18 @@ class TrackingConfig:
     stale_after_s: float = 3600.0  # a RUNNING run of another host with no heartbeat for this long is an orphan
 
 
+SCHEMES = ("sqlite", "http", "https", "postgresql", "mysql", "mssql")  # what MLflow 3 tracks to (no plain files)
+
+
 def resolve_uri(cfg: TrackingConfig) -> str:
     if cfg.uri:
+        scheme = cfg.uri.split(":", 1)[0].split("+", 1)[0].lower() if ":" in cfg.uri else ""
+        if scheme not in SCHEMES:
+            raise TrackingError(f"tracking.uri {cfg.uri!r} has an unsupported scheme {scheme or '(none)'!r}; use "
+                                "sqlite:////abs/path/mlflow.db, http(s)://host:port (an MLflow server) or a database "
+                                "URI such as postgresql+psycopg2://user:pw@host/db")
+        if scheme == "sqlite":
+            _check_sqlite(Path(cfg.uri.split(":///", 1)[-1]))
         return cfg.uri
     root = Path(cfg.root).expanduser().absolute()
     try:
@@ -48,7 +58,19 @@ def resolve_uri(cfg: TrackingConfig) -> str:
     except OSError as err:
         raise TrackingError(f"cannot write the tracking store under {root} ({err.strerror}); "
                             "set tracking.root to a writable folder or tracking.uri to a server") from None
+    _check_sqlite(root / "mlflow.db")
     return f"sqlite:///{root / 'mlflow.db'}"
+
+
+def _check_sqlite(path: Path) -> None:
+    """A file that exists must be an SQLite database (MLflow would print a traceback for anything else)."""
+    if path.is_dir():
+        raise TrackingError(f"the tracking store {path} is a folder, not an SQLite file; point tracking.uri at a file")
+    if path.exists() and path.stat().st_size:
+        with open(path, "rb") as f:
+            if f.read(16) != b"SQLite format 3\x00":
+                raise TrackingError(f"the tracking store {path} exists but is not an SQLite database; move it away or "
+                                    "set tracking.root (or tracking.uri) to another place")
 
 
 def _bounded_http(cfg: TrackingConfig) -> None:

@@ -190,8 +190,9 @@ def preflight(argv: list[str]) -> None:
 
     base = [o for o in _overrides(argv) if "," not in o]
     swept = [o for o in _overrides(argv) if "," in o]
+    hydra_groups = [a for a in argv if a.startswith("hydra/") and "=" in a and "," not in a]  # hydra/launcher=...
     try:
-        app = load(base)
+        app = load(base, hydra_groups)
         for o in swept:
             key, values = o.split("=", 1)
             for v in values.split(","):

@@ -165,7 +165,7 @@ def markdown(rep: Report) -> str:
     if rep.claims:
         text += "\n\nclaims of the paper (and ours), test split\n\n" + rep.claims
     if rep.failed:
-        text += "\n\nfailed runs:\n" + "\n".join(f"- {r['name']} ({r['status']}): {r['error'][:200]}" for r in rep.failed)
+        text += "\n\nunfinished runs (FAILED, KILLED or still RUNNING):\n" + "\n".join(f"- {r['name']} ({r['status']}): {r['error'][:200]}" for r in rep.failed)
     return text
 
 

@@ -58,6 +58,10 @@ BAD = [
     (["interpret.panel_seed=100"], "interpret.panel_seed 100 (seeds 100..199) overlaps data.train seeds 0..255"),
     (["interpret.tile_px=0"], "interpret.tile_px must be >= 1, got 0"),
     (["variant=F", "model/feature_net=paper", "raster.size_px=100"], "stride 8 does not divide raster.size_px 100"),
+    (["tracking.uri=ftp://example.org/x"], "tracking.uri 'ftp://example.org/x' has an unsupported scheme 'ftp'"),
+    (["tracking.uri=sqlite:////etc/passwd"], "the tracking store /etc/passwd exists but is not an SQLite database"),
+    (["hydra/launcher=fast"], "Could not find 'hydra/launcher/fast'; available options: basic, joblib, local"),
+    (["seed=-1"], "seed must be >= 0, got -1"),
 ]
 
 
@@ -144,7 +148,7 @@ def test_a_failing_job_is_failed_with_its_traceback_and_the_sweep_goes_on(sweep)
     assert runs["1e+30"].info.status == "FAILED" and runs["0.001"].info.status == "FINISHED"
     assert "NonFiniteLoss" in runs["1e+30"].data.tags["ablate.error"]
     assert "traceback.txt" in {a.path for a in s.client.list_artifacts(runs["1e+30"].info.run_id)}
-    assert "failed runs:" in res.stdout and "FAILED" in res.stdout
+    assert "unfinished runs" in res.stdout and "FAILED" in res.stdout
     assert parents[-1].info.status == "FAILED"
 
 
