@@ -65,23 +65,44 @@ BAD = [
 ]
 
 
+def _preflight(tmp: Path, args, capsys) -> tuple[int, str]:
+    """ablate-train's checks before Hydra starts, in this process (the CLI runs them first: see the subprocess
+    tests below for the whole command)."""
+    from ablate.train import preflight
+
+    flags = [a for a in args if a.startswith("-")]
+    argv = [*flags, f"data.root={tmp}/cache", f"tracking.root={tmp}/runs", f"hydra.sweep.dir={tmp}/sweeps/s",
+            f"hydra.run.dir={tmp}/single/s", *[a for a in args if not a.startswith("-")]]
+    with pytest.raises(SystemExit) as stop:
+        preflight(argv)
+    return stop.value.code, capsys.readouterr().err
+
+
 @pytest.mark.parametrize("args, message", BAD, ids=[" ".join(a) for a, _ in BAD])
-def test_bad_input_fails_before_anything_runs(tmp_path, args, message):
-    res = train(tmp_path, *args)
-    assert res.returncode == 2, res.stderr[-2000:]
-    lines = [l for l in res.stderr.strip().splitlines() if l.startswith("ablate-train: error:")]
-    assert len(lines) == 1 and message in lines[0], res.stderr[-2000:]
+def test_bad_input_fails_before_anything_runs(tmp_path, args, message, capsys):
+    code, err = _preflight(tmp_path, args, capsys)
+    assert code == 2, err[-2000:]
+    lines = [l for l in err.strip().splitlines() if l.startswith("ablate-train: error:")]
+    assert len(lines) == 1 and message in lines[0], err[-2000:]
     assert not (tmp_path / "cache").exists() and not (tmp_path / "sweeps").exists()
 
 
+@pytest.mark.slow
+def test_bad_input_on_the_command_line_is_one_line_and_exit_2(tmp_path):
+    res = train(tmp_path, "-m", "variant=A,Z")
+    assert res.returncode == 2 and res.stderr.strip().splitlines()[-1].startswith("ablate-train: error: "), res.stderr
+    assert not (tmp_path / "cache").exists()
+
+
 @pytest.fixture(scope="module")
-def sweep(tmp_path_factory):
+def sweep(tmp_path_factory):  # the tests that use it are slow: they train
     tmp = tmp_path_factory.mktemp("sweep")
     # the packing preset: joblib with cores // trainer.threads jobs at once
     first = train(tmp, "-m", "variant=A,F", "hydra/launcher=local", *TINY, "trainer.threads=1", sweep="first")
     return tmp, first
 
 
+@pytest.mark.slow
 def test_the_packing_preset_runs_jobs_in_parallel_workers_on_the_threads_asked_for(sweep):
     tmp, res = sweep
     assert res.returncode == 0, res.stderr[-3000:]
@@ -93,6 +114,7 @@ def test_the_packing_preset_runs_jobs_in_parallel_workers_on_the_threads_asked_f
     assert len(pids) == min(2, cores())  # one worker process per job where the cores allow it
 
 
+@pytest.mark.slow
 def test_a_joblib_sweep_logs_two_finished_children_under_one_parent(sweep):
     tmp, res = sweep
     assert res.returncode == 0, res.stderr[-3000:]
@@ -115,6 +137,7 @@ def test_a_joblib_sweep_logs_two_finished_children_under_one_parent(sweep):
     assert {"report/report.md", "report/report.csv", "report/report.tex", "report/fig6.png"} <= report_files
 
 
+@pytest.mark.slow
 def test_report_numbers_equal_the_logged_metrics(sweep):
     tmp, _ = sweep
     s, parents, kids = children(tmp)
@@ -125,6 +148,7 @@ def test_report_numbers_equal_the_logged_metrics(sweep):
             assert math.isclose(rep.rows[v][key].mean, r.data.metrics[key], rel_tol=1e-9)
 
 
+@pytest.mark.slow
 def test_rerun_skips_finished_jobs_and_force_retrains(sweep):
     tmp, _ = sweep
     again = train(tmp, "-m", "variant=A,F", *TINY, sweep="again")
@@ -140,6 +164,7 @@ def test_rerun_skips_finished_jobs_and_force_retrains(sweep):
     assert [r.info.status for r in kids[2]] == ["FINISHED"]
 
 
+@pytest.mark.slow
 def test_a_failing_job_is_failed_with_its_traceback_and_the_sweep_goes_on(sweep):
     tmp, _ = sweep
     res = train(tmp, "-m", "variant=B", "optim.lr=1e-3,1e30", *TINY, sweep="failing")
@@ -152,6 +177,7 @@ def test_a_failing_job_is_failed_with_its_traceback_and_the_sweep_goes_on(sweep)
     assert parents[-1].info.status == "FAILED"
 
 
+@pytest.mark.slow
 def test_a_single_run_is_its_own_top_level_run(tmp_path):
     res = train(tmp_path, "variant=B", *TINY, sweep="one")
     assert res.returncode == 0, res.stderr[-3000:]
@@ -160,6 +186,7 @@ def test_a_single_run_is_its_own_top_level_run(tmp_path):
     assert len(runs) == 1 and runs[0].info.status == "FINISHED" and "mlflow.parentRunId" not in runs[0].data.tags
 
 
+@pytest.mark.slow
 def test_a_reused_job_folder_with_another_config_trains_a_new_run(tmp_path):
     """The job folder names an earlier run (mlflow_run_id); a different config in the same hydra.run.dir must not
     'resume' it: the new config trains in a run of its own and the earlier run keeps its own metrics."""
