@@ -7,6 +7,7 @@ import difflib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import yaml
 from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
 from hydra.errors import HydraException
@@ -96,6 +97,28 @@ def one_line(err: BaseException) -> str:
     return msg
 
 
+def _group_file_problem(message: str) -> str | None:
+    """A group file whose content landed in the wrong place: empty, or missing the `# @package` header its
+    siblings have (its keys then nest under the group's own name). None when the message is not about that."""
+    import re
+
+    m = re.search(r"In '([\w/]+)': ValidationError raised while composing config", message)
+    if not m or "Cannot convert 'DictConfig'" not in message:
+        return None
+    path = CONF_DIR / f"{m.group(1)}.yaml"
+    if not path.exists():
+        return None
+    text = path.read_text()
+    if not text.strip():
+        return f"{path} is empty; a group file needs its `# @package` header and keys (see its siblings)"
+    headers = {ln.strip() for sib in path.parent.glob("*.yaml") if sib != path
+               for ln in sib.read_text().splitlines() if ln.startswith("# @package")}
+    if "@package" not in text and headers:
+        return (f"{path} has no `{sorted(headers)[0]}` header (its siblings have one), so its keys land under "
+                f"{m.group(1).rpartition('/')[0].replace('/', '.')}; add the header as its first line")
+    return None
+
+
 def _extra_keys(node: DictConfig, path: str = "") -> list[str]:
     """Keys added with '+' to a schema node: OmegaConf would drop them silently when building the object."""
     out = []
@@ -133,8 +156,13 @@ def load(overrides: list[str] | tuple[str, ...] = (), hydra_overrides: list[str]
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
             cfg = compose(config_name="config", overrides=list(overrides) + list(hydra_overrides),
                           return_hydra_config=bool(hydra_overrides))
+    except yaml.MarkedYAMLError as err:  # a broken file in conf/: where, and what the parser expected
+        mark = err.problem_mark
+        where = f"{mark.name}, line {mark.line + 1}, column {mark.column + 1}" if mark else "a file in conf/"
+        raise ConfigError(f"{where}: {err.problem or err}" + (f" ({err.context})" if err.context else "") +
+                          "; fix the YAML there") from None
     except (OmegaConfBaseException, HydraException) as err:
-        raise ConfigError(one_line(err)) from None
+        raise ConfigError(_group_file_problem(str(err)) or one_line(err)) from None
     if hydra_overrides:
         cfg = OmegaConf.masked_copy(cfg, [k for k in cfg.keys() if k != "hydra"])
     return to_object(cfg)

@@ -1,0 +1,35 @@
+"""A broken conf/ is named in one line: the file, line and column of a YAML error; an empty group file; a group
+file without the `# @package` header its siblings have."""
+
+import shutil
+
+import pytest
+
+import ablate.config as config
+
+
+@pytest.fixture
+def conf(tmp_path, monkeypatch):
+    root = tmp_path / "conf"
+    shutil.copytree(config.CONF_DIR, root)
+    monkeypatch.setattr(config, "CONF_DIR", root)
+    return root
+
+
+def test_a_yaml_syntax_error_names_the_file_line_and_column(conf):
+    (conf / "trainer" / "smoke.yaml").write_text("steps: 40\nbatch_size: [8\nthreads: 1\n")
+    with pytest.raises(config.ConfigError, match=r"trainer/smoke.yaml, line 3, column 8: expected ',' or '\]'"):
+        config.load(["trainer=smoke"])
+
+
+def test_an_empty_group_file_is_named(conf):
+    (conf / "model" / "attention" / "mlp.yaml").write_text("")
+    with pytest.raises(config.ConfigError, match=r"model/attention/mlp.yaml is empty"):
+        config.load(["model/attention=mlp"])
+
+
+def test_a_missing_package_header_is_named_with_the_fix(conf):
+    (conf / "model" / "attention" / "local.yaml").write_text("attention: local\n")
+    with pytest.raises(config.ConfigError, match=r"local.yaml has no `# @package model` header .* land under "
+                                                 r"model.attention; add the header"):
+        config.load(["model/attention=local"])
