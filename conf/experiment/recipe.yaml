@@ -1,7 +1,10 @@
 # @package _global_
-# The recipe's own ablation: levers of conf/recipe/ on A and F, two seeds, at a budget two cores afford in about
-# 40 minutes (`ablate-train experiment=recipe`, then `ablate-report --recipe docs/recipe.md`). Add a lever to the
-# sweep with `recipe=default,<lever>,...`; every file in conf/recipe/ is one.
+# The recipe's own ablation: levers of conf/recipe/ x two seeds at a budget two cores afford. Every lever on A:
+#   ablate-train experiment=recipe
+# the costlier F on the levers that matter most:
+#   ablate-train experiment=recipe variant=F recipe=default,ego_speed_none
+# then `ablate-report --recipe docs/recipe.md --parent <A sweep> --parent <F sweep>`. Any file in conf/recipe/ is a
+# lever: `recipe=default,<lever>,...`.
 defaults:
   - override /data: default
   - override /trainer: cpu
@@ -21,5 +24,5 @@ hydra:
   sweeper:
     params:
       recipe: default,ego_speed_none,l1_metres_off,rnn_kernel_3
-      variant: F,A
+      variant: A
       seed: 0,1
