@@ -51,8 +51,7 @@ class TrainerConfig:
     eval_every: int = 100
     threads: int = 2
     seed: int = 0
-    # channels_last aborted or segfaulted the backward pass of torch 2.13.0's CPU build in 7 of 8 tries;
-    # an option for GPUs, off by default
+    # channels_last: on a CPU, refused for models torch 2.13.0 crashes on (`channels_last_hazards`); off by default
     channels_last: bool = False
     # torch.compile of the training forward and backward (inductor); its cache persists under
     # <data.root>/inductor, so a model shape is compiled once, not once per job
@@ -125,6 +124,13 @@ class OptimConfig:
         """The learning rate's multiplier after `step` optimiser steps: warm-up, then exponential decay."""
         warm = min(1.0, (step + 1) / self.warmup_steps) if self.warmup_steps else 1.0
         return warm * self.lr_decay ** (step / self.lr_decay_steps)
+
+
+def channels_last_hazards(model: torch.nn.Module) -> list[str]:
+    """The convolutions whose weight gradient torch 2.13.0's CPU build crashes on under channels_last (SIGSEGV, or
+    a corrupted heap): 1x1, stride > 1, fewer than 16 input channels (benchmarks/channels_last.py reproduces it)."""
+    return [name for name, m in model.named_modules() if isinstance(m, torch.nn.Conv2d) and m.kernel_size == (1, 1)
+            and max(m.stride) > 1 and m.in_channels < 16 and m.weight.requires_grad]
 
 
 def seed_everything(seed: int, threads: int) -> torch.Generator:
@@ -334,6 +340,10 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     if device.type == "cuda":
         device = torch.device("cuda", torch.cuda.current_device())  # this rank's GPU (set from LOCAL_RANK)
     model = model.to(device)
+    if cfg.channels_last and device.type == "cpu" and (hazards := channels_last_hazards(model)):
+        raise ValueError(f"trainer.channels_last: torch {torch.__version__} crashes on a CPU in the weight gradient of a "
+                         f"strided 1x1 convolution with fewer than 16 input channels ({', '.join(hazards)}); set "
+                         "trainer.channels_last=false or make model.feature_net.width >= 16")
     if cfg.channels_last:
         model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), lr=optim.lr, eps=optim.eps)

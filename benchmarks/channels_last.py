@@ -1,5 +1,11 @@
 """Which op's backward pass fails under channels_last on this torch build? (a reproduction, not a benchmark)
 
+Found with it on torch 2.13.0+cpu: the weight gradient of a 1x1 convolution with stride 2 and fewer than 16 input
+channels (4, 8 and 12 crash; 16, 24 and 32 do not) on a channels_last input segfaults (or corrupts the heap:
+"corrupted size vs. prev_size", SIGABRT), with one thread or two; the input gradient alone and stride 1 are fine.
+The debug FeatureNet's first residual skip is such a convolution (8 -> 8, stride 2); `engine.fit` refuses
+trainer.channels_last on a CPU for a model that has one (`channels_last_hazards`).
+
 Every candidate op of the driver runs forward and backward on a channels_last input in its own subprocess,
 `--tries` times (the failures were intermittent), and the exit status is reported: 0 ok, negative a signal
 (-6 abort, -11 segfault), else a Python error. The whole driver is tried last.
@@ -27,6 +33,10 @@ x = torch.randn(16, 32, 24, 24).contiguous(memory_format=torch.channels_last).re
 """
 OPS = {
     "conv1x1": "m = nn.Conv2d(32, 32, 1).to(memory_format=torch.channels_last); y = m(x)",
+    "conv1x1_stride2_cin8": ("x = torch.rand(8, 8, 96, 96).contiguous(memory_format=torch.channels_last); "
+                             "m = nn.Conv2d(8, 8, 1, 2, bias=False).to(memory_format=torch.channels_last); y = m(x)"),
+    "conv1x1_stride2_cin16": ("x = torch.rand(8, 16, 96, 96).contiguous(memory_format=torch.channels_last); "
+                              "m = nn.Conv2d(16, 8, 1, 2, bias=False).to(memory_format=torch.channels_last); y = m(x)"),
     "conv3x3": "m = nn.Conv2d(32, 32, 3, padding=1).to(memory_format=torch.channels_last); y = m(x)",
     "conv3x3_stride2": "m = nn.Conv2d(32, 32, 3, 2, 1).to(memory_format=torch.channels_last); y = m(x)",
     "conv3x3_dilation4": "m = nn.Conv2d(32, 32, 3, padding=4, dilation=4).to(memory_format=torch.channels_last); y = m(x)",
@@ -58,7 +68,7 @@ def run(op: str, threads: int, deterministic: bool) -> int:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--tries", type=int, default=4)
+    ap.add_argument("--tries", type=int, default=2)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--ops", default=",".join(OPS))
     args = ap.parse_args()

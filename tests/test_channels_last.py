@@ -1,11 +1,17 @@
-"""channels_last on this torch build's CPU: the driver's training step runs in a subprocess (an abort or a segfault
-there fails this test instead of killing pytest) and computes the contiguous layout's loss."""
+"""channels_last on this torch build's CPU: the crash it has (a strided 1x1 convolution's weight gradient with fewer
+than 16 input channels) is refused before training, and the CPU default model trains under it in a subprocess (an
+abort or a segfault there fails this test instead of killing pytest) to the contiguous layout's loss."""
 
 import json
 import subprocess
 import sys
 
 import pytest
+
+from ablate.config import load
+from ablate.engine import MemoryTracker, OptimConfig, TrainerConfig, channels_last_hazards, fit
+from ablate.losses import LossWeights
+from ablate.models import build_model
 
 SCRIPT = r"""
 import json, sys, torch
@@ -19,7 +25,7 @@ from ablate.models import build_model
 losses = {}
 for cl in (False, True):
     seed_everything(0, 2)
-    a = load(["variant=F", "model/feature_net=debug"])
+    a = load(["variant=F", "model/feature_net=" + sys.argv[1]])
     m = build_model(a.model, a.raster, a.world)
     if cl:
         m = m.to(memory_format=torch.channels_last)
@@ -29,9 +35,23 @@ print(json.dumps([losses[False], losses[True]]))
 """
 
 
+def _model(feature_net: str):
+    a = load(["variant=F", f"model/feature_net={feature_net}"])
+    return build_model(a.model, a.raster, a.world)
+
+
+def test_the_hazard_is_found_and_refused_before_training():
+    hazards = channels_last_hazards(_model("debug"))  # width 8: every strided residual skip of its FeatureNets
+    assert "features.stages.0.0.skip.0" in hazards and all(h.endswith("skip.0") for h in hazards)
+    assert channels_last_hazards(_model("cpu")) == []
+    cfg = TrainerConfig(steps=1, channels_last=True, threads=1)
+    with pytest.raises(ValueError, match=r"trainer.channels_last: torch .* crashes .* \(features.stages.0.0.skip.0, "):
+        fit(_model("debug"), [], [], [], cfg, OptimConfig(), LossWeights(), MemoryTracker(), 0.2)
+
+
 @pytest.mark.slow
-def test_a_channels_last_training_step_runs_and_matches_the_contiguous_one():
-    r = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=600)
+def test_the_cpu_default_trains_under_channels_last_to_the_contiguous_loss():
+    r = subprocess.run([sys.executable, "-c", SCRIPT, "cpu"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, f"exit {r.returncode} (negative: a signal; see benchmarks/channels_last.py)\n{r.stderr[-3000:]}"
     contiguous, channels_last = json.loads(r.stdout.strip().splitlines()[-1])
     for a, b in zip(contiguous, channels_last):
