@@ -133,6 +133,16 @@ def channels_last_hazards(model: torch.nn.Module) -> list[str]:
             and max(m.stride) > 1 and m.in_channels < 16 and m.weight.requires_grad]
 
 
+def compiled(model: torch.nn.Module) -> torch.nn.Module:
+    """torch.compile of a model's training step. Inductor lays convolutions out channels_last by itself, which
+    hits the CPU crash of `channels_last_hazards`: for such a model on a CPU that layout optimisation is off."""
+    if channels_last_hazards(model) and next(model.parameters()).device.type == "cpu":
+        import torch._inductor.config as inductor
+
+        inductor.layout_optimization = False
+    return torch.compile(model)
+
+
 def seed_everything(seed: int, threads: int) -> torch.Generator:
     random.seed(seed)
     np.random.seed(seed)
@@ -356,7 +366,7 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     if dist:
         wrapped = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
     if cfg.compile:
-        wrapped = torch.compile(wrapped)  # training steps only: evaluation runs the eager model
+        wrapped = compiled(wrapped)  # training steps only: evaluation runs the eager model
     evaluate_on = lambda ds, keep=None: evaluate(model, torch.utils.data.DataLoader(ds, batch_size=cfg.batch_size),
                                                  weights, dt, cfg.channels_last, cfg.precision, keep)
     train_s = wait_s = 0.0  # the training steps' wall time, and the part of it spent waiting for batches

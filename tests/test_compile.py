@@ -11,7 +11,7 @@ import json, sys, torch
 from torch._dynamo.utils import counters
 sys.path.insert(0, "tests")
 from models.test_models import SMALL, fake_batch
-from ablate.engine import seed_everything, train_step
+from ablate.engine import compiled, seed_everything, train_step
 from ablate.losses import LossWeights
 from ablate.config import model_config
 from ablate.models import build_model
@@ -25,8 +25,8 @@ def make():
 
 batch = fake_batch()
 eager, opt_e = make()
-compiled, opt_c = make()
-fn = torch.compile(compiled)
+compiled_model, opt_c = make()
+fn = compiled(compiled_model)
 losses = [(train_step(eager, batch, opt_e, LossWeights(), s)["loss"], train_step(fn, batch, opt_c, LossWeights(), s)["loss"])
           for s in (1, 2)]
 print(json.dumps({"losses": losses, "hit": counters["inductor"]["fxgraph_cache_hit"],

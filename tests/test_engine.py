@@ -35,12 +35,12 @@ def _model(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, steps", [("A", 500), ("F", 300)])
-def test_a_small_batch_is_learnt_far_below_constant_velocity(data, name, steps):
+@pytest.mark.parametrize("name, steps, lr", [("A", 500, 1e-2), ("F", 400, 3e-3)])  # F at 1e-2: 0.96 CV at 300 steps
+def test_a_small_batch_is_learnt_far_below_constant_velocity(data, name, steps, lr):
     seed_everything(0, 2)
     m = _model(name)
     batch = _batch(data["train"], 4)
-    opt = torch.optim.Adam(m.parameters(), lr=1e-2)
+    opt = torch.optim.Adam(m.parameters(), lr=lr)
     for step in range(1, steps + 1):
         train_step(m, batch, opt, LossWeights(), step)
     ev = evaluate(m, [batch], LossWeights(), 0.2)
