@@ -95,6 +95,7 @@ def test_a_diverging_run_fails_instead_of_finishing(data, tmp_path):
     assert not (tmp_path / "model.pt").exists()  # no checkpoint of a diverged run
 
 
+@pytest.mark.slow
 def test_fit_logs_validation_and_test_and_saves_a_loadable_checkpoint(data, tmp_path):
     seed_everything(0, 2)
     m = _model("F")
@@ -160,6 +161,7 @@ class _StopAt(MemoryTracker):
         super().log_metrics(values, step)
 
 
+@pytest.mark.slow
 def test_a_killed_fit_resumes_from_its_snapshot_to_the_same_weights(data, tmp_path):
     cfg = TrainerConfig(steps=7, batch_size=4, eval_every=100, snapshot_every=3)
     args = (data["train"], data["val"], data["test"], cfg, OptimConfig(), LossWeights())

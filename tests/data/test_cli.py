@@ -13,6 +13,7 @@ def run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "ablate.data.cli", *args], capture_output=True, text=True, cwd=cwd)
 
 
+@pytest.mark.slow
 def test_build_show_verify(tmp_path):
     root = f"data.root={tmp_path}"
     first = run("build", root, *SMALL, "--quiet")
@@ -42,6 +43,7 @@ def test_build_show_verify(tmp_path):
     (["data.root=/proc/ablate"], "cannot write the dataset cache under /proc/ablate"),
     (["--split", "holdout"], "unknown split 'holdout'"),
 ])
+@pytest.mark.slow
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
     res = run("build", *args, "--quiet", cwd=tmp_path)
     assert res.returncode == 2

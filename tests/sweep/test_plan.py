@@ -57,6 +57,7 @@ def test_owners_are_alive_while_their_process_is():
     assert owner_alive("node7:12:34", now - 10, 60.0, now) and not owner_alive("node7:12:34", now - 100, 60.0, now)
 
 
+@pytest.mark.slow
 def test_a_killed_sweeps_runs_end_killed_and_live_ones_stay(tmp_path):
     cfg = TrackingConfig(root=str(tmp_path / "runs"))
     store = open_store(cfg)

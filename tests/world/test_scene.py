@@ -37,6 +37,7 @@ def test_different_seeds_differ(world, raster):
     assert len(digests) == 12
 
 
+@pytest.mark.slow
 def test_every_kind_is_varied_by_its_seed(world):
     for kind in KINDS:
         modes = {generate(s, world, kind).mode for s in range(30)}
