@@ -27,7 +27,7 @@ hydra:
   run:
     dir: runs/hydra/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: runs/sweeps/${now:%Y-%m-%d_%H-%M-%S}
+    dir: runs/sweeps/${now:%Y-%m-%d_%H-%M-%S-%f}   # to the microsecond: a folder per launch, never shared
     subdir: ${hydra.job.num}
   job:
     chdir: false

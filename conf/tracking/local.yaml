@@ -3,3 +3,4 @@ root: runs
 experiment: ablate
 timeout_s: 5.0
 flush_every: 200
+stale_after_s: 3600.0   # a RUNNING run of another host with no heartbeat for this long is an orphan (ended KILLED)

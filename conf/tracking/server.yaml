@@ -5,3 +5,4 @@ root: runs            # local files only: reports are written under runs/reports
 experiment: ablate
 timeout_s: 10.0
 flush_every: 500
+stale_after_s: 3600.0   # a RUNNING run of another host with no heartbeat for this long is an orphan (ended KILLED)
