@@ -106,12 +106,13 @@ def open_store(cfg: TrackingConfig) -> Store:
     check_reachable(uri, cfg.timeout_s)
     from mlflow import MlflowClient
 
-    client = MlflowClient(tracking_uri=uri)
     # a fresh sqlite file is created and migrated by its first user: two sweeps started at once on one store
     # would race through the migrations (duplicate columns, existing tables), so they take turns here
-    guard = contextlib.nullcontext() if cfg.uri else locked(Path(cfg.root).expanduser().absolute())
+    guard = contextlib.nullcontext() if not uri.startswith("sqlite:") else locked(Path(uri.split(":///", 1)[-1]).parent)
     try:
         with guard:
+            client = MlflowClient(tracking_uri=uri)
+            client._tracking_client.store  # the store (and its migrations) is built here, under the lock
             exp = client.get_experiment_by_name(cfg.experiment)
             if exp is not None:
                 exp_id = exp.experiment_id
