@@ -253,14 +253,10 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
         samples.update({k.lstrip("_"): v.numpy() for k, v in cat.items() if not k.startswith("loss_")})
     kind, decision, nonroad = cat.pop("_kind").long(), cat.pop("_decision").bool(), cat.pop("_nonroad").bool()
     out_metrics = {}
-    for i, per_k in enumerate(cat.pop("_ade_k").T, 1):
-        out_metrics[f"ade_k{i}"] = _finite_mean(per_k)
-    for i, per_k in enumerate(cat.pop("_cv_ade_k").T, 1):
-        out_metrics[f"cv_ade_k{i}"] = _finite_mean(per_k)
-    top1 = cat.pop("_top1_k")
-    out_metrics["top1"] = _finite_mean(top1)
-    for i, per_k in enumerate(top1.T, 1):
-        out_metrics[f"top1_k{i}"] = _finite_mean(per_k)
+    out_metrics["top1"] = _finite_mean(cat["_top1_k"])
+    for name in ("ade", "cv_ade", "top1"):  # per future step k: `ade_k3`
+        for i, per_k in enumerate(cat.pop(f"_{name}_k").T, 1):
+            out_metrics[f"{name}_k{i}"] = _finite_mean(per_k)
     for k, v in cat.items():
         out_metrics[k] = _finite_mean(v)
         if "cause_" in k:  # the causal-attention scores per scenario kind too: `cause_lift.traffic_light`
