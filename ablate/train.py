@@ -115,7 +115,7 @@ def _train(app, out_dir: Path, run, multirun: bool) -> dict[str, float]:
         os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str((Path(app.data.root) / "inductor").absolute()))
     seed_everything(app.seed, app.trainer.threads)
     model = build_model(app.model, app.raster, app.world)
-    if run is not None:
+    if run is not None and "job.pid" not in run.store.client.get_run(run.run_id).data.params:  # resumed: logged
         import torch
 
         run.log_params({"model.parameters": sum(p.numel() for p in model.parameters()),
