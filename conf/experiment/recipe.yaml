@@ -1,10 +1,8 @@
 # @package _global_
-# The recipe's own ablation: levers of conf/recipe/ x two seeds at a budget two cores afford. Every lever on A:
+# The recipe's own ablation: every lever of conf/recipe/ on A and F x two seeds at a budget two cores afford:
 #   ablate-train experiment=recipe
-# the costlier F on the levers that matter most:
-#   ablate-train experiment=recipe variant=F recipe=default,ego_speed_none
-# then `ablate-report --recipe docs/recipe.md --parent <A sweep> --parent <F sweep>`. Any file in conf/recipe/ is a
-# lever: `recipe=default,<lever>,...`.
+# then `ablate-report --recipe docs/recipe.md --parent <sweep>`. Any file in conf/recipe/ is a lever; a subset:
+# `recipe=default,<lever>,...`, one variant: `variant=A`.
 defaults:
   - override /data: default
   - override /trainer: cpu
@@ -23,6 +21,6 @@ hydra:
   mode: MULTIRUN
   sweeper:
     params:
-      recipe: default,ego_speed_none,l1_metres_off,rnn_kernel_3
-      variant: A
+      variant: F,A   # the costlier first, so that no core idles at the end
+      recipe: glob(*)
       seed: 0,1
