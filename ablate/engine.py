@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import random
 import time
@@ -20,6 +21,8 @@ from ablate.models.driver import Driver, DriverOutput
 from ablate.raster.channels import target_names
 from ablate.world import KINDS
 from ablate.world.scenarios import EGO_LENGTH_M, EGO_WIDTH_M
+
+log = logging.getLogger("ablate.engine")
 
 
 class Tracker(Protocol):
@@ -343,6 +346,10 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     dist = torch.distributed.is_available() and torch.distributed.is_initialized()
     rank, world = (torch.distributed.get_rank(), torch.distributed.get_world_size()) if dist else (0, 1)
     device = cfg.torch_device()
+    if cfg.device == "auto" and device.type == "cpu" and (cfg.precision != "32" or cfg.channels_last):
+        log.warning("trainer.device=auto found no GPU: training on the CPU in fp32 without channels_last "
+                    "(bf16 autocast is slower there, and channels_last crashes in some backward passes)")
+        cfg = dataclasses.replace(cfg, precision="32", channels_last=False)
     if device.type == "cuda":
         device = torch.device("cuda", torch.cuda.current_device())  # this rank's GPU (set from LOCAL_RANK)
     model = model.to(device)

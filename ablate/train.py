@@ -19,7 +19,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from ablate.config import CONF_DIR, ConfigError, load, to_object
+from ablate.config import CONF_DIR, ConfigError, load, one_line, to_object
 from ablate.sweep.identity import PARENT_ENV, config_hash, flatten, git_commit
 from ablate.sweep.plan import Plan, Resume, Reuse, Skip, Train, plan_job
 from ablate.sweep.samples import SAMPLES_FILE, write_samples
@@ -179,8 +179,31 @@ def _app(cfg: DictConfig) -> None:
 
 
 def _overrides(argv: list[str]) -> list[str]:
-    """The config overrides among Hydra's arguments (not flags, not hydra/ settings)."""
-    return [a for a in argv if not a.startswith("-") and "=" in a and not a.lstrip("+~").startswith("hydra")]
+    """The overrides among Hydra's arguments (not flags)."""
+    return [a for a in argv if not a.startswith("-") and "=" in a]
+
+
+def expand(argv: list[str]) -> tuple[list[str], list[str], list[list[str]]]:
+    """Hydra's own reading of the command line's overrides: (fixed config overrides, hydra ones, and per swept
+    key its values as overrides). Lists, quoted strings, `range`, `choice` and `glob` mean what they mean in Hydra."""
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from hydra._internal.utils import create_config_search_path
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    loader = ConfigLoaderImpl(config_search_path=create_config_search_path(str(CONF_DIR)))
+    try:
+        parsed = OverridesParser.create(config_loader=loader).parse_overrides(_overrides(argv))
+        base, hydra_, swept = [], [], []
+        for o in parsed:
+            key = o.get_key_element()
+            if o.is_sweep_override():
+                swept.append([f"{key}={v}" for v in o.sweep_string_iterator()])
+            else:
+                (hydra_ if key.lstrip("+~").startswith("hydra") else base).append(f"{key}={o.get_value_element_as_str()}")
+    except HydraException as err:
+        raise ConfigError(f"{one_line(err)}; see Hydra's override grammar (key=value, key=a,b, range(0,3), glob(*))") from None
+    return base, hydra_, swept
 
 
 def preflight(argv: list[str]) -> None:
@@ -188,15 +211,12 @@ def preflight(argv: list[str]) -> None:
     store opens (a dead server or an unwritable folder fails here, in one line, not in every job)."""
     from ablate.tracking import TrackingError, open_store
 
-    base = [o for o in _overrides(argv) if "," not in o]
-    swept = [o for o in _overrides(argv) if "," in o]
-    hydra_groups = [a for a in argv if a.startswith("hydra/") and "=" in a and "," not in a]  # hydra/launcher=...
     try:
-        app = load(base, hydra_groups)
-        for o in swept:
-            key, values = o.split("=", 1)
-            for v in values.split(","):
-                load(base + [f"{key}={v}"])
+        base, hydra_, swept = expand(argv)
+        app = load(base, hydra_)
+        for values in swept:
+            for v in values:
+                load(base + [v])
         if int(os.environ.get("RANK", "0")) == 0:  # under torchrun only rank 0 uses the store
             open_store(app.tracking)
     except (ConfigError, TrackingError) as err:
@@ -216,7 +236,7 @@ def main() -> None:
 
         if parent and parent not in REPORTED:
             try:
-                finish_sweep(load([o for o in _overrides(argv) if "," not in o]).tracking, parent)
+                finish_sweep(load(expand(argv)[0]).tracking, parent)
             except Exception as err:  # never mask what stopped Hydra
                 log.error("could not write the sweep's report: %s", err)
 

@@ -33,3 +33,23 @@ def test_a_missing_package_header_is_named_with_the_fix(conf):
     with pytest.raises(config.ConfigError, match=r"local.yaml has no `# @package model` header .* land under "
                                                  r"model.attention; add the header"):
         config.load(["model/attention=local"])
+
+
+# What each preset trains on: a GPU preset that fell back to the CPU default trained there without a word.
+TRAINERS = {"cpu": ("cpu", "32"), "smoke": ("cpu", "32"), "gpu": ("auto", "bf16")}
+EXPERIMENTS = {"smoke": "smoke", "ablation": "cpu", "recipe": "cpu", "paper": "gpu"}
+
+
+def test_every_trainer_preset_names_its_device_and_precision():
+    assert {p.stem for p in (config.CONF_DIR / "trainer").glob("*.yaml")} == set(TRAINERS)
+    for name, want in TRAINERS.items():
+        t = config.load([f"trainer={name}"]).trainer
+        assert (t.device, t.precision) == want, name
+
+
+def test_every_experiment_trains_on_its_trainers_device_and_precision():
+    assert {p.stem for p in (config.CONF_DIR / "experiment").glob("*.yaml")} == set(EXPERIMENTS)
+    for name, trainer in EXPERIMENTS.items():
+        t = config.load([f"experiment={name}"]).trainer
+        assert (t.device, t.precision) == TRAINERS[trainer], name
+

@@ -195,3 +195,13 @@ def test_bf16_is_refused_on_the_cpu():
         TrainerConfig(precision="bf16", device="cpu")
     with pytest.raises(ValueError, match="must split evenly"):
         TrainerConfig(batch_size=5, devices=2)
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="a GPU is present: auto means cuda here")
+def test_the_gpu_preset_without_a_gpu_trains_on_the_cpu_in_fp32_and_says_so(data, caplog):
+    m = _model("F")  # the debug FeatureNet: channels_last is refused for it on a CPU
+    cfg = TrainerConfig(steps=1, batch_size=4, eval_every=100, device="auto", precision="bf16", channels_last=True)
+    with caplog.at_level("WARNING", logger="ablate.engine"):
+        final = fit(m, data["train"], data["val"], data["test"], cfg, OptimConfig(), LossWeights(), MemoryTracker(), 0.2)
+    assert math.isfinite(final["test/ade"]) and next(m.parameters()).dtype == torch.float32
+    assert "trainer.device=auto found no GPU: training on the CPU in fp32" in caplog.text

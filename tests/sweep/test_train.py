@@ -201,3 +201,27 @@ def test_a_reused_job_folder_with_another_config_trains_a_new_run(tmp_path):
     assert runs["B"].data.params["model.attention"] == "mlp" and runs["A"].data.params["model.attention"] == "none"
     history = s.client.get_metric_history(runs["A"].info.run_id, "train.loss")
     assert sorted(m.step for m in history) == [1, 2, 3]  # one training's steps, not two interleaved
+
+
+GRAMMAR = [  # valid Hydra override grammar: the preflight reads it the way Hydra does
+    (["model.feature_net.dilations=[1,2]"], ["model.feature_net.dilations=[1,2]"], []),
+    (["-m", "seed=range(0,3)"], [], [["seed=0", "seed=1", "seed=2"]]),
+    (["world.kinds=[cruise,curve]", "-m", "variant=A,F"], ["world.kinds=[cruise,curve]"], [["variant=A", "variant=F"]]),
+    (["-m", "variant=choice(B,C)"], [], [["variant=B", "variant=C"]]),
+    (["-m", "recipe=glob(ego_speed_*)"], [], [["recipe=ego_speed_none", "recipe=ego_speed_plane"]]),
+]
+
+
+@pytest.mark.parametrize("args, base, swept", GRAMMAR, ids=[" ".join(a) for a, _, _ in GRAMMAR])
+def test_the_preflight_reads_overrides_with_hydras_grammar_and_accepts_them(tmp_path, args, base, swept, capsys):
+    from ablate.train import expand, preflight
+
+    got_base, got_hydra, got_swept = expand(args + ["hydra/launcher=local", "hydra.sweep.dir=/tmp/x"])
+    assert (got_base, got_hydra, got_swept) == (base, ["hydra/launcher=local", "hydra.sweep.dir=/tmp/x"], swept)
+    preflight([f"data.root={tmp_path}/cache", f"tracking.root={tmp_path}/runs", *args])  # no SystemExit
+    assert not (tmp_path / "cache").exists()
+
+
+def test_a_malformed_override_is_one_line_naming_the_grammar(tmp_path, capsys):
+    code, err = _preflight(tmp_path, ["-m", "seed=range(0,"], capsys)
+    assert code == 2 and err.count("\n") == 1 and "override grammar" in err, err
