@@ -63,7 +63,7 @@ def resolve_uri(cfg: TrackingConfig) -> str:
 
 
 def _check_sqlite(path: Path) -> None:
-    """A file that exists must be an SQLite database (MLflow would print a traceback for anything else)."""
+    """A file that exists must be a writable SQLite database (MLflow would print a traceback for anything else)."""
     if path.is_dir():
         raise TrackingError(f"the tracking store {path} is a folder, not an SQLite file; point tracking.uri at a file")
     if path.exists() and path.stat().st_size:
@@ -71,6 +71,9 @@ def _check_sqlite(path: Path) -> None:
             if f.read(16) != b"SQLite format 3\x00":
                 raise TrackingError(f"the tracking store {path} exists but is not an SQLite database; move it away or "
                                     "set tracking.root (or tracking.uri) to another place")
+        if not os.access(path, os.W_OK):  # MLflow would fail at the first run it creates, with a traceback
+            raise TrackingError(f"the tracking store {path} is read-only; make it writable (or work on a writable copy) "
+                                "or set tracking.root (or tracking.uri) to another place")
 
 
 def _bounded_http(cfg: TrackingConfig) -> None:

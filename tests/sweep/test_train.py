@@ -1,6 +1,7 @@
 """ablate-train end to end on a real embedded MLflow store: configs, bad input, sweeps, skip, force, failure, report."""
 
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -225,3 +226,27 @@ def test_the_preflight_reads_overrides_with_hydras_grammar_and_accepts_them(tmp_
 def test_a_malformed_override_is_one_line_naming_the_grammar(tmp_path, capsys):
     code, err = _preflight(tmp_path, ["-m", "seed=range(0,"], capsys)
     assert code == 2 and err.count("\n") == 1 and "override grammar" in err, err
+
+
+@pytest.fixture
+def read_only_store(tmp_path):
+    """An existing store that cannot be written, for root too: the immutable flag (chattr +i), else skip."""
+    import shutil
+    import sqlite3
+
+    db = tmp_path / "runs" / "mlflow.db"
+    db.parent.mkdir()
+    sqlite3.connect(db).execute("create table t (x)").connection.close()
+    db.chmod(0o444)
+    if os.access(db, os.W_OK):  # root ignores the mode: the immutable flag binds it
+        if not shutil.which("chattr") or subprocess.run(["chattr", "+i", str(db)], capture_output=True).returncode:
+            pytest.skip("cannot make a file read-only for this user here (no chattr +i)")
+    yield db
+    if shutil.which("chattr"):
+        subprocess.run(["chattr", "-i", str(db)], capture_output=True)
+
+
+def test_a_read_only_store_is_one_line_before_anything_runs(tmp_path, read_only_store, capsys):
+    code, err = _preflight(tmp_path, [], capsys)
+    assert code == 2 and err.count("\n") == 1, err
+    assert f"the tracking store {read_only_store} is read-only; make it writable" in err
