@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import io
 import logging
 import math
 import random
@@ -15,6 +16,7 @@ import numpy as np
 import torch
 
 from ablate import losses, metrics
+from ablate.fs import atomic_write
 from ablate.losses import LossWeights
 from ablate.models import decode
 from ablate.models.driver import Driver, DriverOutput
@@ -410,10 +412,7 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
 def _save_snapshot(path: Path, step: int, model, opt, sched, batches: Batches) -> None:
     state = {"step": step, "model": model.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(),
              "batches": batches.state(), "torch_rng": torch.get_rng_state()}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save(state, tmp)
-    tmp.replace(path)  # a snapshot is whole or absent
+    _save(state, path)
 
 
 def _load_snapshot(path: Path, model, opt, sched, batches: Batches) -> int:
@@ -431,11 +430,14 @@ def _load_snapshot(path: Path, model, opt, sched, batches: Batches) -> int:
 
 
 def save_checkpoint(model: torch.nn.Module, path: Path) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save({k: v.contiguous() for k, v in model.state_dict().items()}, tmp)
-    tmp.replace(path)  # never a half-written checkpoint
+    _save({k: v.contiguous() for k, v in model.state_dict().items()}, Path(path))
+
+
+def _save(obj, path: Path) -> None:
+    """torch.save, whole or not at all (torch's own file writer fails with an opaque RuntimeError on a full disk)."""
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    atomic_write(path, buf.getbuffer())
 
 
 def load_checkpoint(model: torch.nn.Module, path: Path) -> None:

@@ -8,6 +8,8 @@ import os
 from pathlib import Path
 from typing import Iterator
 
+FULL = "free space there or point data.root / tracking.root at another disk"
+
 
 def ensure_writable(root: Path) -> None:
     """Create `root` if needed and prove a file can be written there (raises the OSError if not)."""
@@ -27,3 +29,23 @@ def locked(folder: Path) -> Iterator[None]:
         yield
     finally:
         os.close(fd)
+
+
+def atomic_write(path: Path, data: bytes | memoryview) -> None:
+    """Write to a temporary file, then rename it over `path`: the file is whole or absent, and a failed write (a
+    full disk, a file size limit) leaves the previous one intact. Raises OSError in one line, with the fix."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        tmp.replace(path)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        raise OSError(f"cannot write {path} ({err.strerror or err}); {FULL}; the previous file is intact") from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise

@@ -204,16 +204,21 @@ def finished_run(store: Store, config_hash: str) -> str | None:
 class RunTracker:
     """The engine's Tracker: buffers step metrics and sends them in batches."""
 
-    def __init__(self, store: Store, run_id: str, flush_every: int) -> None:
+    def __init__(self, store: Store, run_id: str, flush_every: int, logged: dict[str, int] | None = None) -> None:
         self.store, self.run_id, self.flush_every = store, run_id, flush_every
         self._buffer: list = []
+        # a resumed run: per key, the last step its earlier incarnation logged; a training that resumes from an
+        # older snapshot recomputes those steps, and they are not logged twice
+        self._logged = logged or {}
 
     def log_metrics(self, values: dict[str, float], step: int) -> None:
         from mlflow.entities import Metric
 
         now = int(time.time() * 1000)
         for k, v in values.items():
-            self._buffer.append(Metric(k.replace("/", "."), float(v), now, int(step)))
+            key = k.replace("/", ".")
+            if step > self._logged.get(key, -1):
+                self._buffer.append(Metric(key, float(v), now, int(step)))
         if len(self._buffer) >= self.flush_every:
             self.flush()
 
@@ -273,12 +278,13 @@ def job_run(store: Store, name: str, tags: dict[str, str], parent_id: str | None
         store.client.update_run(resume, status="RUNNING")
         with contextlib.suppress(Exception):
             store.client.delete_tag(resume, "ablate.error")
-        n = int(store.client.get_run(resume).data.tags.get("ablate.resumed", "0")) + 1
-        store.client.set_tag(resume, "ablate.resumed", str(n))
+        earlier = store.client.get_run(resume).data
+        store.client.set_tag(resume, "ablate.resumed", str(int(earlier.tags.get("ablate.resumed", "0")) + 1))
+        logged = {k: max(m.step for m in store.client.get_metric_history(resume, k)) for k in earlier.metrics}
         run_id = resume
     else:
-        run_id = store.client.create_run(store.experiment_id, run_name=name, tags=tags).info.run_id
-    tracker = RunTracker(store, run_id, flush_every)
+        run_id, logged = store.client.create_run(store.experiment_id, run_name=name, tags=tags).info.run_id, {}
+    tracker = RunTracker(store, run_id, flush_every, logged)
     try:
         yield tracker
         tracker.flush()

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import sys
@@ -31,6 +32,11 @@ COMPONENTS = ("variant", "model/attention", "model/bottleneck", "model/posenc", 
 
 def run_job(cfg: DictConfig) -> dict[str, float] | None:
     """Train one configuration; None when skipped (a FINISHED run with the same config exists)."""
+    with sigterm_interrupts():  # in a launcher's worker process too
+        return _run_job(cfg)
+
+
+def _run_job(cfg: DictConfig) -> dict[str, float] | None:
     from ablate import tracking
 
     app = to_object(cfg)
@@ -224,12 +230,46 @@ def preflight(argv: list[str]) -> None:
         sys.exit(2)
 
 
+@contextlib.contextmanager
+def sigterm_interrupts():
+    """While in the block, SIGTERM (a `kill`, a container stop, a scheduler's cancel) interrupts like Ctrl-C: the
+    run in progress ends KILLED with its metrics flushed instead of staying RUNNING. Under SLURM submitit owns the
+    signals (its preemption handler requeues the job); off the main thread the launcher's handling applies."""
+    import signal
+    import threading
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    if os.environ.get("SLURM_JOB_ID") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
+
+
 def main() -> None:
     argv = sys.argv[1:]
     if not any(a in ("--help", "-h", "--cfg", "-c", "--info", "--hydra-help") for a in argv):
         preflight(argv)
     try:
-        _app()
+        with sigterm_interrupts():
+            _app()
+    except KeyboardInterrupt:  # the jobs' runs ended KILLED; so does the sweep's parent, without a report
+        parent = os.environ.get(PARENT_ENV)
+        if parent:
+            from ablate import tracking
+            from ablate.sweep.callbacks import REPORTED
+
+            REPORTED.add(parent)
+            with contextlib.suppress(Exception):
+                tracking.end_run(tracking.open_store(load(expand(argv)[0]).tracking), parent, "KILLED")
+        print("ablate-train: interrupted: the runs in progress ended KILLED; the same command trains what is missing "
+              "(a job in the same folder resumes from its snapshot)", file=sys.stderr)
+        sys.exit(130)
     finally:  # Hydra skips on_multirun_end when a launcher's job died hard: the report must not depend on it
         parent = os.environ.get(PARENT_ENV)
         from ablate.sweep.callbacks import REPORTED, finish_sweep

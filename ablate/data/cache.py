@@ -9,7 +9,7 @@ longer match their manifest is reported in one line and rebuilt.
 from __future__ import annotations
 
 import dataclasses
-import fcntl
+import errno
 import hashlib
 import json
 import logging
@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ablate.fs import ensure_writable
+from ablate.fs import FULL, ensure_writable, locked
 from ablate.raster import RasterConfig, Renderer, channel_names, target_names
 from ablate.raster.render import to_ego_frame
 from ablate.world import CAUSE_KINDS, KINDS, WorldConfig, generate
@@ -213,12 +213,8 @@ def build(world: WorldConfig, raster: RasterConfig, split: SplitConfig, root: Pa
     if final.exists() and check(final, key) is None:
         return final
     _writable(root)
-    fd = os.open(root, os.O_RDONLY)  # lock the cache folder itself: no lock files left behind
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX)  # parallel jobs wanting a cache: one builds, the others wait and then hit
+    with locked(root):  # parallel jobs wanting a cache: one builds, the others wait and then hit
         return _build_locked(world, raster, split, root, name, key, final, workers, progress)
-    finally:
-        os.close(fd)
 
 
 def _writable(root: Path) -> None:
@@ -248,6 +244,11 @@ def _build_locked(world: WorldConfig, raster: RasterConfig, split: SplitConfig, 
             if check(final, key) is not None:
                 raise
             shutil.rmtree(tmp, ignore_errors=True)
+    except OSError as err:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if err.errno not in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT):
+            raise
+        raise OSError(f"cannot write the dataset cache under {root} ({err.strerror}); {FULL}") from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
