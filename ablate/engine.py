@@ -195,6 +195,7 @@ def _float(out: DriverOutput, device: torch.device | None = None) -> DriverOutpu
 
 
 DECISION_M = 1.0  # a sample is a decision when the expert's plan departs from constant velocity by more than this
+RATIO_FLOOR_M = 0.01  # ADE / CV is not given (NaN) where CV's ADE is below this: a standing ego, CV exact
 
 
 @torch.no_grad()
@@ -278,7 +279,7 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
             continue
         key = (lambda x: f"{x}.{prefix[:-1]}") if prefix.endswith(".") else (lambda x: f"{prefix}{x}")
         a, c = _finite_mean(cat["ade"][m]), _finite_mean(cat["cv_ade"][m])
-        out_metrics.update({key("ade"): a, key("cv_ade"): c, key("ade_ratio"): a / c if c > 0 else float("nan")})
+        out_metrics.update({key("ade"): a, key("cv_ade"): c, key("ade_ratio"): a / c if c > RATIO_FLOOR_M else float("nan")})
     out_metrics["decision_share"] = float(decision.float().mean())
     return out_metrics
 

@@ -1,6 +1,7 @@
 """Training engine: learning works (overfit), runs repeat exactly, bad numbers stop loudly, checkpoints load."""
 
 import math
+from pathlib import Path
 
 import pytest
 import torch
@@ -121,13 +122,18 @@ def test_checkpoint_write_is_atomic(tmp_path, monkeypatch):
     m = _model("A")
     save_checkpoint(m, tmp_path / "ok.pt")
 
-    def boom(*a, **k):
-        raise OSError("disk full")
+    def dies_half_way(obj, f, *a, **k):  # the start of a checkpoint where it is told to write, then the disk is full
+        data = b"PK\x03\x04" + bytes(100)
+        open(f, "wb").write(data) if isinstance(f, (str, Path)) else f.write(data)
+        raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(torch, "save", boom)
+    monkeypatch.setattr(torch, "save", dies_half_way)
     with pytest.raises(OSError):
         save_checkpoint(m, tmp_path / "ok.pt")
-    load_checkpoint(_model("A"), tmp_path / "ok.pt")  # the old checkpoint is intact
+    fresh = _model("A")
+    load_checkpoint(fresh, tmp_path / "ok.pt")  # the old checkpoint is intact
+    assert all(torch.equal(a, b) for a, b in zip(m.state_dict().values(), fresh.state_dict().values()))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ok.pt"]
 
 
 def test_bad_trainer_and_optim_config():

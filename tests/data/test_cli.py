@@ -19,8 +19,10 @@ def test_build_show_verify(tmp_path):
     first = run("build", root, *SMALL, "--quiet")
     assert first.returncode == 0, first.stderr
     assert [l.split(":")[0] for l in first.stdout.splitlines()] == ["train", "val", "test"]
+    built = {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in tmp_path.iterdir()}
     again = run("build", root, *SMALL, "--quiet")
-    assert again.returncode == 0 and "(0.0" in again.stdout  # a hit: nothing built
+    assert again.returncode == 0, again.stderr
+    assert {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in tmp_path.iterdir()} == built  # a hit: nothing rebuilt
     out = tmp_path / "preview.png"
     shown = run("show", root, *SMALL, "--n", "3", "--out", str(out), "--quiet")
     assert shown.returncode == 0, shown.stderr

@@ -157,7 +157,8 @@ def test_rerun_skips_finished_jobs_and_force_retrains(sweep):
     assert (again.stdout + again.stderr).count("is FINISHED; force=true retrains") == 2
     _, _, kids = children(tmp)
     assert sorted(r.data.tags["ablate.variant"] for r in kids[1]) == ["A", "F"]  # reused, not retrained
-    assert all("ablate.reused_run" in r.data.tags and "checkpoint" not in r.data.tags for r in kids[1])
+    s = store(tmp)
+    assert all("ablate.reused_run" in r.data.tags and not s.client.list_artifacts(r.info.run_id) for r in kids[1])
     assert "| A | 1 |" in again.stdout and "| F | 1 |" in again.stdout
     forced = train(tmp, "-m", "variant=A", "force=true", *TINY, sweep="forced")
     assert forced.returncode == 0, forced.stderr[-3000:]

@@ -87,7 +87,10 @@ def test_unprotected_turn_yields_to_oncoming_traffic(world):
     scenes = [generate(s, world, "unprotected_turn") for s in range(60)]
     yielding = [sc for sc in scenes if any(c.kind == "oncoming_vehicle" for c in sc.causes)]
     assert yielding
-    assert all(sc.ego_future[:, 3].min() <= sc.ego_pose[3] + 0.3 for sc in yielding)
+    for sc in yielding:  # the same scene without the oncoming traffic: nothing to yield to, and it drives faster
+        free = sc.counterfactual(remove=["vehicles"])
+        assert not any(c.kind == "oncoming_vehicle" for c in free.causes)
+        assert free.ego_future[:, 3].mean() > sc.ego_future[:, 3].mean() + 0.3, sc.spec.seed
 
 
 def test_every_sample_states_its_causes(world):
