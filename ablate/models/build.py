@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+from ablate.models.bottleneck import POOLING, Bottleneck
 from ablate.models.config import ModelConfig
-from ablate.models.driver import Driver
+from ablate.models.driver import Driver, Perception
+from ablate.models.featurenet import FeatureNet
 from ablate.models.grid import Grid
+from ablate.models.rnn import AgentRNN, PerceptionRNN
+from ablate.nn.attention import ATTENTION
+from ablate.nn.posenc import POSENC
 from ablate.raster import RasterConfig, channel_names
 from ablate.world import WorldConfig
 
@@ -35,7 +40,25 @@ def check_compatible(model: ModelConfig, raster: RasterConfig, past: int = 5) ->
 
 
 def build_model(model: ModelConfig, raster: RasterConfig, world: WorldConfig) -> Driver:
-    fn = model.feature_net
+    """Every part from its registry or class, in a fixed order (the order of their random initialisation)."""
+    fn, steps = model.feature_net, world.future_steps
     channels = check_compatible(model, raster, world.past_frames)
     grid = Grid(raster.size_px, raster.m_per_px, raster.ego_ahead_frac, fn.stride)
-    return Driver(model, channels, grid, world.future_steps, world.dt_s)
+    d, hidden = fn.out_channels, model.attention_hidden
+    features = FeatureNet(len(channels["bottleneck"]), fn)  # F_I
+    perception = None
+    if model.perception != "none":
+        perception = Perception(FeatureNet(len(channels["objects"]), fn),  # F_O
+                                ATTENTION.build(model.object_attention, d, hidden, model.attention_norm),
+                                PerceptionRNN(d, model.agent_hidden, steps, model.rnn_kernel))
+    c_att = d * (2 if perception is not None else 1)  # f'_i = [f_i; a_o,i]
+    attention = ATTENTION.build(model.attention, c_att, hidden, model.attention_norm)
+    bottleneck = None
+    if model.bottleneck != "none":
+        bottleneck = Bottleneck(c_att, hidden, model.z_dim, POOLING.build(model.pooling),
+                                POSENC.build(model.posenc, d, grid.h, grid.w),
+                                FeatureNet(len(channels["dense"]), fn))  # F_S
+    c_ctx = d + model.z_dim if bottleneck is not None else c_att
+    agent = AgentRNN(c_ctx, model.agent_hidden, steps, model.rnn_kernel, Driver.EGO_SPEED_PLANES[model.ego_speed])
+    return Driver(model, channels, grid, steps, world.dt_s, features=features, agent=agent, attention=attention,
+                  bottleneck=bottleneck, perception=perception)

@@ -63,6 +63,7 @@ class ModelConfig:
     object_input: str = "objects"  # channel group of the object branch (O)
     posenc: str = "none"  # none | fourier
     perception: str = "none"  # none | rnn
+    object_attention: str = "atrous"  # the object branch's attention (D-F), an ATTENTION kind other than none
     agent_hidden: int = 32
     rnn_kernel: int = 1  # gate convolutions of AgentRNN / PerceptionRNN; 3 costs ~3x and, with ego_speed, adds little
     ego_speed: str = "cv_prior"  # none (ChauffeurNet: speed only through the past poses) | plane | cv_prior
@@ -75,6 +76,10 @@ class ModelConfig:
             self.feature_net = FeatureNetConfig(**self.feature_net)
         ATTENTION.check(self.attention)
         POSENC.check(self.posenc)
+        ATTENTION.check(self.object_attention)
+        if self.object_attention == "none":
+            raise ValueError("model.object_attention attends over the object features of PerceptionRNN's branch: "
+                             f"choose one of {', '.join(n for n in ATTENTION.names() if n != 'none')}")
         _choice("bottleneck", self.bottleneck, BOTTLENECKS)
         POOLING.check(self.pooling)
         _choice("perception", self.perception, PERCEPTIONS)

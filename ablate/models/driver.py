@@ -15,13 +15,10 @@ import torch
 from torch import nn
 
 from ablate.models import decode
-from ablate.models.bottleneck import POOLING, Bottleneck
+from ablate.models.bottleneck import Bottleneck
 from ablate.models.config import ModelConfig
-from ablate.models.featurenet import FeatureNet
 from ablate.models.grid import Grid
-from ablate.models.rnn import AgentRNN, PerceptionRNN
-from ablate.nn.attention import ATTENTION, attend
-from ablate.nn.posenc import POSENC
+from ablate.nn.attention import attend
 
 
 @dataclass
@@ -42,35 +39,44 @@ class DriverOutput:
     object_logits: torch.Tensor | None  # (B, K, h, w) PerceptionRNN's other-agent box heatmaps
 
 
-class Driver(nn.Module):
-    SPEED_SCALE_MPS = 20.0  # the ego-speed plane holds v / 20 m/s (the speed limits reach 15 m/s)
+class Perception(nn.Module):
+    """The object branch of D-F: F_O = FeatureNet(O), alpha_O = att(F_O), A_O = alpha_O . F_O -> PerceptionRNN."""
 
-    def __init__(self, cfg: ModelConfig, channels: dict[str, list[int]], grid: Grid, steps: int, dt: float = 0.2) -> None:
+    def __init__(self, features: nn.Module, attention: nn.Module, rnn: nn.Module) -> None:
+        super().__init__()
+        self.object_features, self.object_attention, self.perception_rnn = features, attention, rnn
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        f_o = self.object_features(x)
+        alpha_o = self.object_attention(f_o)
+        a_o = attend(alpha_o, f_o)
+        return a_o, alpha_o, self.perception_rnn(a_o)
+
+
+class Driver(nn.Module):
+    """Built parts wired as the paper's Fig. 1 (`ablate.models.build` makes them from the config):
+    features F_I; optionally perception (the object branch), attention and the bottleneck; AgentRNN."""
+
+    SPEED_SCALE_MPS = 20.0  # the ego-speed plane holds v / 20 m/s (the speed limits reach 15 m/s)
+    EGO_SPEED_PLANES = {"none": 0, "plane": 1, "cv_prior": 2}  # AgentRNN's extra state planes per model.ego_speed
+
+    def __init__(self, cfg: ModelConfig, channels: dict[str, list[int]], grid: Grid, steps: int, dt: float, *,
+                 features: nn.Module, agent: nn.Module, attention: nn.Module | None = None,
+                 bottleneck: Bottleneck | None = None, perception: Perception | None = None) -> None:
         super().__init__()
         self.cfg, self.grid, self.steps, self.dt = cfg, grid, steps, dt
-        d, fn = cfg.feature_net.out_channels, cfg.feature_net
         for name, idx in channels.items():
             self.register_buffer(f"idx_{name}", torch.tensor(idx, dtype=torch.long), persistent=False)
-        self.features = FeatureNet(len(channels["bottleneck"]), fn)  # F_I
-        self.perception = cfg.perception != "none"
-        if self.perception:
-            self.object_features = FeatureNet(len(channels["objects"]), fn)  # F_O
-            self.object_attention = ATTENTION.build("atrous", d, cfg.attention_hidden, cfg.attention_norm)
-            self.perception_rnn = PerceptionRNN(d, cfg.agent_hidden, steps, cfg.rnn_kernel)
-        c_att = d * (2 if self.perception else 1)  # f'_i = [f_i; a_i]
-        self.attention = ATTENTION.build(cfg.attention, c_att, cfg.attention_hidden, cfg.attention_norm)
-        self.bottleneck = None
-        if cfg.bottleneck != "none":
-            self.bottleneck = Bottleneck(c_att, cfg.attention_hidden, cfg.z_dim, POOLING.build(cfg.pooling),
-                                         POSENC.build(cfg.posenc, d, grid.h, grid.w),
-                                         FeatureNet(len(channels["dense"]), fn))  # F_S
-            c_ctx = d + cfg.z_dim
-        else:
-            c_ctx = c_att
-        c_extra = {"none": 0, "plane": 1, "cv_prior": 2}[cfg.ego_speed]
+        self.features = features  # F_I
+        self.perception = perception is not None
+        if perception is not None:  # its parts keep their names in the state dict: object_features, ...
+            self.object_features = perception.object_features
+            self.object_attention = perception.object_attention
+            self.perception_rnn = perception.perception_rnn
+        self.attention, self.bottleneck = attention, bottleneck
         if cfg.ego_speed == "cv_prior":
             self.prior_gain = nn.Parameter(torch.ones(()))  # the prior's weight in the logits, learnt
-        self.agent = AgentRNN(c_ctx, cfg.agent_hidden, steps, cfg.rnn_kernel, c_extra)
+        self.agent = agent
 
     def forward(self, inputs: torch.Tensor, speed: torch.Tensor | None = None) -> DriverOutput:
         """inputs (B, C, H, W) rasters; speed (B,) the ego's current speed in m/s (needed when
@@ -79,10 +85,7 @@ class Driver(nn.Module):
         f = self.features(x[:, self.idx_bottleneck])  # (B, d, h, w)
         alpha_o = object_logits = None
         if self.perception:
-            f_o = self.object_features(x[:, self.idx_objects])
-            alpha_o = self.object_attention(f_o)
-            a_o = attend(alpha_o, f_o)
-            object_logits = self.perception_rnn(a_o)
+            a_o, alpha_o, object_logits = Perception.forward(self, x[:, self.idx_objects])
             f = torch.cat([f, a_o], 1)  # (B, 2d, h, w)
         alpha = self.attention(f) if self.attention is not None else None
         if self.bottleneck is not None:
