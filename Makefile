@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: env system-deps services smoke ui server test test-fast bench bench-launchers clean
+.PHONY: env system-deps services smoke ui server lint test test-fast bench bench-launchers clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -35,11 +35,16 @@ system-deps:
 services: system-deps
 	bash scripts/services.sh
 
-test: env services
+# static checks first: lint (ruff) and no import cycle among ablate's modules
+lint: env
+	$(BIN)/ruff check ablate tests benchmarks scripts
+	$(BIN)/python scripts/import_cycles.py
+
+test: lint services
 	$(BIN)/python -m pytest -q
 
 # The fast tier: no services, no slow tests (under two minutes on two cores).
-test-fast: env
+test-fast: lint
 	$(BIN)/python -m pytest -q -m "not slow and not services"
 
 bench: env

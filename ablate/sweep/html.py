@@ -15,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ablate.sweep.report import METRICS, Report, _best, _columns, by_kind, diagnostics
+from ablate.sweep.table import METRICS, Report, best, by_kind, columns, diagnostics
 
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 1.5em; color: #222; }
@@ -45,7 +45,7 @@ def _img(path: Path, alt: str, width: int | None = None) -> str:
 
 
 def _table(rep: Report) -> str:
-    cols = _columns(rep)
+    cols = columns(rep)
     head = "".join(f"<th>{html.escape(METRICS[k][0])}</th>" for k in cols)
     rows = []
     for v, cells in sorted(rep.rows.items()):
@@ -53,7 +53,7 @@ def _table(rep: Report) -> str:
         for k in cols:
             c = cells[k]
             text = (f"{c.mean:.3f} ± {c.std:.3f}" if c.n > 1 else f"{c.mean:.3f}") if c.n else "–"
-            tds.append(f'<td class="best">{text}</td>' if v in _best(rep, k) else f"<td>{text}</td>")
+            tds.append(f'<td class="best">{text}</td>' if v in best(rep, k) else f"<td>{text}</td>")
         rows.append(f"<tr><th>{v}</th><td>{max((c.n for c in cells.values()), default=0)}</td>{''.join(tds)}</tr>")
     return f"<table><tr><th>variant</th><th>n</th>{head}</tr>{''.join(rows)}</table>"
 

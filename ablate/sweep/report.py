@@ -6,139 +6,14 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import math
-import re
-import statistics
 import sys
-from dataclasses import dataclass, field
 from pathlib import Path
 
-# metric key in MLflow -> (column, lower is better; None: no direction, nothing marked)
-METRICS = {
-    "test.ade": ("ADE (m)", True),
-    "test.ade_ratio": ("ADE / CV", True),
-    "test.decision_ade_ratio": ("decision ADE / CV", True),
-    "test.rest_ade_ratio": ("rest ADE / CV", True),
-    "test.fde": ("FDE (m)", True),
-    "test.collision_m2": ("collision (m²)", True),
-    "test.collision_rate": ("collision rate", True),
-    "test.offroad_rate": ("off-road rate", True),
-    "test.entropy": ("S(α)", True),
-    "test.entropy_norm": ("S/log l", True),
-    "test.cause_mass": ("mass on cause", False),
-    "test.cause_lift": ("lift", False),
-    "test.cause_hit": ("hit rate", False),
-    "test.cf_jsd": ("CF shift (JSD)", False),
-    "test.cf_mass_left": ("CF mass left", False),
-    "test.cf_traj_change_m": ("CF traj. change (m)", None),
-    "test.cv_ade": ("const.-vel. ADE", True),
-}
-# why a driver is wrong: the decoder's error decomposed, the implied speed, top-1 cell accuracy per step
-DIAGNOSTICS = {
-    "test.ade": "argmax + offset",
-    "test.ade_centre": "argmax, zero offset",
-    "test.ade_true_cell": "true cell + offset",
-    "test.ade_soft": "soft-argmax",
-    "test.speed_error_mps": "speed error (m/s)",
-    "test.top1": "top-1 cell",
-    "test.top1_k1": "top-1 k=1",
-    "test.top1_k5": "top-1 k=5",
-    "test.top1_k10": "top-1 k=10",
-    "test.ade_k1": "ADE k=1",
-    "test.ade_k10": "ADE k=10",
-    "test.cv_ade_k10": "CV k=10",
-    "test.decision_share": "decision share",
-}
-PER_STEP = re.compile(r"test\.(ade|cv_ade|top1)_k\d+")  # in the CSV
-# also reported per scenario kind: test.cause_lift.<kind>; "nonroad": every sample whose cause is not the road
-BY_KIND = ("test.cause_lift", "test.cause_hit", "test.ade_ratio")
-
-
-def t95(dof: int) -> float:
-    """The two-sided 95 % Student t quantile."""
-    from scipy import stats
-
-    return float(stats.t.ppf(0.975, dof))
-
-
-@dataclass
-class Cell:
-    values: list[float]
-
-    @property
-    def n(self) -> int:
-        return len(self.values)
-
-    @property
-    def mean(self) -> float:
-        return statistics.fmean(self.values) if self.values else float("nan")
-
-    @property
-    def std(self) -> float:
-        return statistics.stdev(self.values) if self.n > 1 else 0.0
-
-    @property
-    def ci95(self) -> float:
-        return t95(self.n - 1) * self.std / math.sqrt(self.n) if self.n > 1 else float("nan")
-
-
-@dataclass
-class Report:
-    rows: dict[str, dict[str, Cell]]  # variant -> metric -> cell
-    runs: list[dict]  # every child run: name, variant, seed, status
-    kinds: dict[str, dict[str, Cell]] = field(default_factory=dict)  # variant -> "test.cause_lift.<kind>" -> cell
-    diagnostics: dict[str, dict[str, Cell]] = field(default_factory=dict)  # variant -> DIAGNOSTICS key -> cell
-    claims: str = ""  # the claims table (Markdown), when the sweep has the variants and their samples
-    markdown: str = ""
-    paths: dict[str, Path] = field(default_factory=dict)
-
-    @property
-    def failed(self) -> list[dict]:
-        return [r for r in self.runs if r["status"] != "FINISHED"]
-
-
-def collect(store, parent_id: str) -> Report:
-    runs = store.client.search_runs([store.experiment_id], f"tags.mlflow.parentRunId = '{parent_id}'", max_results=5000)
-    rows: dict[str, dict[str, Cell]] = {}
-    kinds: dict[str, dict[str, Cell]] = {}
-    diags: dict[str, dict[str, Cell]] = {}
-    info = []
-    for r in sorted(runs, key=lambda r: (r.data.tags.get("ablate.variant", ""), r.data.tags.get("ablate.seed", ""))):
-        v = r.data.tags.get("ablate.variant", "?")
-        info.append({"name": r.info.run_name, "variant": v, "seed": r.data.tags.get("ablate.seed"), "status": r.info.status,
-                     "run_id": r.info.run_id, "error": r.data.tags.get("ablate.error", ""),
-                     "source_id": r.data.tags.get("ablate.reused_run", r.info.run_id)})
-        if r.info.status != "FINISHED":
-            continue
-        cells = rows.setdefault(v, {k: Cell([]) for k in METRICS})
-        for k in METRICS:
-            x = r.data.metrics.get(k)
-            if x is not None and math.isfinite(x):
-                cells[k].values.append(x)
-        for k, x in r.data.metrics.items():
-            if k.startswith(tuple(f"{m}." for m in BY_KIND)) and math.isfinite(x):
-                kinds.setdefault(v, {}).setdefault(k, Cell([])).values.append(x)
-            if (k in DIAGNOSTICS or PER_STEP.fullmatch(k)) and math.isfinite(x):
-                diags.setdefault(v, {}).setdefault(k, Cell([])).values.append(x)
-    return Report(rows, info, kinds, diags)
-
-
-def _columns(rep: Report) -> list[str]:
-    return [k for k in METRICS if any(c[k].n for c in rep.rows.values())]
-
-
-def _best(rep: Report, k: str) -> set[str]:
-    """The variants holding the column's best mean (ties share it; a column where all tie marks none)."""
-    means = {v: c[k].mean for v, c in rep.rows.items() if c[k].n}
-    if len(means) < 2 or METRICS[k][1] is None:
-        return set()
-    best = (min if METRICS[k][1] else max)(means.values())
-    winners = {v for v, m in means.items() if m == best}
-    return winners if len(winners) < len(means) else set()
-
+from ablate.sweep.table import (METRICS, Report, best, by_kind, collect, columns,
+                                diagnostics)
 
 def markdown(rep: Report) -> str:
-    cols = _columns(rep)
+    cols = columns(rep)
     out = ["| variant | n | " + " | ".join(METRICS[k][0] for k in cols) + " |", "|---|---|" + "---|" * len(cols)]
     base = rep.rows.get("A")
     for v, cells in sorted(rep.rows.items()):
@@ -151,7 +26,7 @@ def markdown(rep: Report) -> str:
             s = f"{c.mean:.3f} ± {c.std:.3f}" if c.n > 1 else f"{c.mean:.3f}"  # one seed has no spread
             if base is not None and v != "A" and base[k].n:
                 s += f" (Δ {c.mean - base[k].mean:+.3f})"
-            parts.append(f"**{s}**" if v in _best(rep, k) else s)
+            parts.append(f"**{s}**" if v in best(rep, k) else s)
         n = max((c.n for c in cells.values()), default=0)
         out.append(f"| {v} | {n} | " + " | ".join(parts) + " |")
     text = "\n".join(out)
@@ -169,57 +44,15 @@ def markdown(rep: Report) -> str:
     return text
 
 
-def kind_names(rep: Report) -> list[str]:
-    """The scenario kinds in the per-kind metrics, "nonroad" (causes other than the road) last."""
-    names = {k.split(".")[-1] for cells in rep.kinds.values() for k in cells}
-    return sorted(names - {"nonroad"}) + (["nonroad"] if "nonroad" in names else [])
-
-
-def _fmt(c: Cell | None, digits: int = 3) -> str:
-    return "–" if c is None or not c.n else f"{c.mean:.{digits}f}"
-
-
-def diagnostics(rep: Report) -> str:
-    """Why a driver is wrong: the decoder's ADE under four decoders, the implied speed error, top-1 cell accuracy."""
-    keys = [k for k in DIAGNOSTICS if any(k in cells for cells in rep.diagnostics.values())]
-    out = ["decoder and per-step diagnostics, test split (mean over seeds; per step in the CSV)", "",
-           "| variant | " + " | ".join(DIAGNOSTICS[k] for k in keys) + " |", "|---|" + "---|" * len(keys)]
-    for v, cells in sorted(rep.diagnostics.items()):
-        out.append(f"| {v} | " + " | ".join(_fmt(cells.get(k)) for k in keys) + " |")
-    return "\n".join(out)
-
-
-def by_kind(rep: Report) -> str:
-    """Per scenario kind: ADE against constant velocity, and attention on the true cause: lift (hit rate)."""
-    kinds = kind_names(rep)
-    header = ["| variant | " + " | ".join(kinds) + " |", "|---|" + "---|" * len(kinds)]
-    ratio = [k for k in kinds if k != "nonroad"]
-    out = ["ADE / CV per scenario kind, test split", "", "| variant | " + " | ".join(ratio) + " |",
-           "|---|" + "---|" * len(ratio)]
-    for v, cells in sorted(rep.kinds.items()):
-        out.append(f"| {v} | " + " | ".join(_fmt(cells.get(f"test.ade_ratio.{k}"), 2) for k in ratio) + " |")
-    attn = [(v, cells) for v, cells in sorted(rep.kinds.items()) if any(k.startswith("test.cause_") for k in cells)]
-    if attn:
-        out += ["", "attention on the cause per scenario kind: lift (hit rate), test split; nonroad: every sample "
-                "whose cause is not the road itself", ""] + header
-        for v, cells in attn:
-            parts = []
-            for kind in kinds:
-                lift, hit = cells.get(f"test.cause_lift.{kind}"), cells.get(f"test.cause_hit.{kind}")
-                parts.append(f"{lift.mean:.2f} ({hit.mean:.2f})" if lift and hit else "–")
-            out.append(f"| {v} | " + " | ".join(parts) + " |")
-    return "\n".join(out)
-
-
 def to_csv(rep: Report) -> str:
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["variant", "metric", "n", "mean", "std", "ci95", "delta_vs_A", "best"])
     for v, cells in sorted(rep.rows.items()):
-        for k in _columns(rep):
+        for k in columns(rep):
             c, base = cells[k], rep.rows.get("A", {}).get(k)
             delta = c.mean - base.mean if base is not None and base.n and c.n else float("nan")
-            w.writerow([v, k, c.n, c.mean, c.std, c.ci95, delta, int(v in _best(rep, k))])
+            w.writerow([v, k, c.n, c.mean, c.std, c.ci95, delta, int(v in best(rep, k))])
     for group in (rep.kinds, rep.diagnostics):
         for v, cells in sorted(group.items()):
             for k, c in sorted(cells.items()):
@@ -228,7 +61,7 @@ def to_csv(rep: Report) -> str:
 
 
 def to_latex(rep: Report) -> str:
-    cols = _columns(rep)
+    cols = columns(rep)
     esc = lambda s: s.replace("%", r"\%").replace("α", r"$\alpha$").replace("²", r"$^2$").replace("±", r"$\pm$")
     lines = [r"\begin{tabular}{l" + "c" * len(cols) + "}", r"\toprule",
              "Model & " + " & ".join(esc(METRICS[k][0]) for k in cols) + r" \\", r"\midrule"]
@@ -237,7 +70,7 @@ def to_latex(rep: Report) -> str:
         for k in cols:
             c = cells[k]
             s = (f"{c.mean:.3f} $\\pm$ {c.std:.3f}" if c.n > 1 else f"{c.mean:.3f}") if c.n else "--"
-            vals.append(f"\\textbf{{{s}}}" if v in _best(rep, k) else s)
+            vals.append(f"\\textbf{{{s}}}" if v in best(rep, k) else s)
         lines.append(f"{v} & " + " & ".join(vals) + r" \\")
     lines += [r"\bottomrule", r"\end{tabular}"]
     return "\n".join(lines) + "\n"
@@ -249,7 +82,7 @@ def bar_chart(rep: Report, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    cols = _columns(rep)
+    cols = columns(rep)
     fig, axes = plt.subplots(1, max(1, len(cols)), figsize=(2.2 * max(1, len(cols)), 2.6), squeeze=False)
     variants = sorted(rep.rows)
     for ax, k in zip(axes[0], cols):
@@ -362,7 +195,7 @@ def write_results(store, parent: str, path: Path, reports: Path) -> int:
         "White: the 50 % and 90 % attention-mass contours; cyan: the expert's true cause; green: the expert's plan; "
         "red: the model's.", "", *panels, "",
         "## The recipe", "",
-        f"The recipe's own ablation is in [recipe.md](recipe.md)." if recipe.exists() else "No recipe table yet.", ""]
+        "The recipe's own ablation is in [recipe.md](recipe.md)." if recipe.exists() else "No recipe table yet.", ""]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines))
     print(f"written: {path} and {figs}/")

@@ -16,7 +16,7 @@ import numpy as np
 from ablate.world.config import ExpertConfig, WorldConfig
 from ablate.world.geometry import Path, box_corners
 from ablate.world.map import LIGHT_STATES, RoadMap, StopLine
-from ablate.world.spec import EGO_ID, AgentSpec, ScenarioSpec
+from ablate.world.spec import AgentSpec, ScenarioSpec
 
 MATERIAL_MPS2 = 0.3  # a constraint is a cause when it lowers the free-road acceleration by this much
 

@@ -3,7 +3,6 @@
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 SMALL = ["data.train.n=6", "data.val.n=2", "data.test.n=2", "data.workers=2"]

@@ -1,7 +1,8 @@
 """The report's formatting and its parts, on hand-made cells: no spread for one seed, diagnostics, per kind, the page."""
 
 from ablate.sweep.html import markdown_html
-from ablate.sweep.report import METRICS, Cell, Report, by_kind, diagnostics, markdown, t95
+from ablate.sweep.report import markdown
+from ablate.sweep.table import METRICS, Cell, Report, by_kind, diagnostics, t95
 
 
 def report():

@@ -11,7 +11,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from services import ROOT, MlflowServer  # noqa: E402
 from test_train import TINY, train  # noqa: E402
 
-from ablate.sweep.report import collect  # noqa: E402
+from ablate.sweep.table import collect  # noqa: E402
 from ablate.tracking import TrackingConfig, open_store  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.services]

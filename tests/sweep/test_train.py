@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from ablate.config import ConfigError, load
-from ablate.sweep.report import collect
+from ablate.config import load
+from ablate.sweep.table import collect
 from ablate.tracking import TrackingConfig, open_store
 
 TINY = ["trainer=smoke", "trainer.steps=3", "trainer.eval_every=3", "trainer.batch_size=4", "model/feature_net=debug",
