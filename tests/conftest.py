@@ -1,12 +1,9 @@
-import sys
-from pathlib import Path
+"""Fixtures shared by every test module; `tests/` is on the path, so `helpers` imports as a package."""
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent / "world"))  # invariants.py, shared by the world tests
-
-from ablate.raster import RasterConfig  # noqa: E402
-from ablate.world import WorldConfig  # noqa: E402
+from ablate.raster import RasterConfig
+from ablate.world import WorldConfig
 
 
 @pytest.fixture

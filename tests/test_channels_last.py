@@ -3,8 +3,10 @@ than 16 input channels) is refused before training, and the CPU default model tr
 abort or a segfault there fails this test instead of killing pytest) to the contiguous layout's loss."""
 
 import json
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -15,8 +17,7 @@ from ablate.models import build_model
 
 SCRIPT = r"""
 import json, sys, torch
-sys.path.insert(0, "tests")
-from models.test_models import fake_batch
+from helpers.models import fake_batch
 from ablate.config import load
 from ablate.engine import seed_everything, train_step
 from ablate.losses import LossWeights
@@ -51,7 +52,8 @@ def test_the_hazard_is_found_and_refused_before_training():
 
 @pytest.mark.slow
 def test_the_cpu_default_trains_under_channels_last_to_the_contiguous_loss():
-    r = subprocess.run([sys.executable, "-c", SCRIPT, "cpu"], capture_output=True, text=True, timeout=600)
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent)}  # the script imports the tests' helpers
+    r = subprocess.run([sys.executable, "-c", SCRIPT, "cpu"], capture_output=True, text=True, timeout=600, env=env)
     assert r.returncode == 0, f"exit {r.returncode} (negative: a signal; see benchmarks/channels_last.py)\n{r.stderr[-3000:]}"
     contiguous, channels_last = json.loads(r.stdout.strip().splitlines()[-1])
     for a, b in zip(contiguous, channels_last):

@@ -3,14 +3,15 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
+TESTS = str(Path(__file__).resolve().parent)  # the script imports the tests' helpers
 SCRIPT = r"""
 import json, sys, torch
 from torch._dynamo.utils import counters
-sys.path.insert(0, "tests")
-from models.test_models import SMALL, fake_batch
+from helpers.models import SMALL, fake_batch
 from ablate.engine import compiled, seed_everything, train_step
 from ablate.losses import LossWeights
 from ablate.config import model_config
@@ -35,7 +36,7 @@ print(json.dumps({"losses": losses, "hit": counters["inductor"]["fxgraph_cache_h
 
 
 def _run(cache) -> dict:
-    env = {"TORCHINDUCTOR_CACHE_DIR": str(cache), "PATH": "/usr/bin:/bin", "OMP_NUM_THREADS": "1",
+    env = {"TORCHINDUCTOR_CACHE_DIR": str(cache), "PATH": "/usr/bin:/bin", "OMP_NUM_THREADS": "1", "PYTHONPATH": TESTS,
            "TORCHINDUCTOR_FX_GRAPH_CACHE": "1"}
     r = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, env=env, timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]

@@ -8,8 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 
-sys.path.insert(0, str(Path(__file__).parent / "sweep"))
-from test_train import TINY  # noqa: E402
+from helpers.train import TINY
 
 from ablate.tracking import TrackingConfig, open_store  # noqa: E402
 

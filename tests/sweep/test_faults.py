@@ -16,13 +16,13 @@ from pathlib import Path
 import pytest
 import torch
 
+import helpers.train
+
 from ablate.tracking import TrackingConfig, open_store
 
 pytestmark = pytest.mark.slow
 
-TINY = ["trainer=smoke", "trainer.steps=3", "trainer.eval_every=3", "trainer.batch_size=4", "model/feature_net=debug",
-        "data.train.n=8", "data.val.n=4", "data.test.n=4", "data.workers=1", "interpret.counterfactuals=2",
-        "interpret.episodes=1"]
+TINY = [*helpers.train.TINY, "interpret.counterfactuals=2", "interpret.episodes=1"]
 SWEEP = ["-m", "variant=A,B,F", "seed=0", *TINY]  # three jobs, one launcher process: a kill stops all of it
 
 

@@ -8,9 +8,8 @@ from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-from services import free_port  # noqa: E402
-from test_train import TINY, children, train  # noqa: E402
+from helpers.services import free_port
+from helpers.train import TINY, children, train
 
 pytestmark = [pytest.mark.slow, pytest.mark.services]
 RAY = str(Path(sys.executable).parent / "ray")

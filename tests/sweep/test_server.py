@@ -3,13 +3,11 @@
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-from services import ROOT, MlflowServer  # noqa: E402
-from test_train import TINY, train  # noqa: E402
+from helpers.services import ROOT, MlflowServer
+from helpers.train import TINY, train
 
 from ablate.sweep.table import collect  # noqa: E402
 from ablate.tracking import TrackingConfig, open_store  # noqa: E402

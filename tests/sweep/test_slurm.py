@@ -10,9 +10,8 @@ from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-from services import START_HINT  # noqa: E402
-from test_train import TINY, children, train  # noqa: E402
+from helpers.services import START_HINT
+from helpers.train import TINY, children, train
 
 from ablate.tracking import TrackingConfig, open_store  # noqa: E402
 

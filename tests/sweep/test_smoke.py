@@ -3,7 +3,6 @@ interpretability artifacts in its run, and the sweep's HTML page opened in a rea
 
 import io
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -12,9 +11,8 @@ from PIL import Image
 
 from ablate.config import VARIANTS
 
-sys.path.insert(0, str(Path(__file__).parent))
-from browser import Browser  # noqa: E402
-from test_train import children, train  # noqa: E402
+from helpers.browser import Browser
+from helpers.train import children, train
 
 pytestmark = pytest.mark.slow
 

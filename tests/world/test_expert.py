@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ablate.world import KINDS, WorldConfig, generate
-from invariants import violations
+from helpers.invariants import violations
 
 SEEDS_PER_KIND = 40
 
