@@ -21,7 +21,7 @@ smoke: env
 
 # The MLflow UI over that store, on 127.0.0.1 only.
 ui: env
-	$(BIN)/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/runs/mlflow.db --host 127.0.0.1 --port 5000
+	BIN=$(BIN) bash scripts/ui.sh
 
 # The MLflow tracking server on PostgreSQL (scripts/mlflow-server.sh; ABLATE_DB_URI etc. configure it).
 server: env

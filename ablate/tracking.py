@@ -227,7 +227,8 @@ class RunTracker:
 
         beat = [RunTag("ablate.heartbeat", f"{time.time():.0f}")]  # the owner lives: see end_orphans
         for i in range(0, max(1, len(self._buffer)), 1000):  # MLflow's per-request limit
-            self.store.client.log_batch(self.run_id, metrics=self._buffer[i : i + 1000], tags=beat if i == 0 else [])
+            self._send(self.store.client.log_batch, self.run_id, metrics=self._buffer[i : i + 1000],
+                       tags=beat if i == 0 else [])
         self._buffer = []
 
     def log_params(self, params: dict[str, Any]) -> None:
@@ -235,19 +236,46 @@ class RunTracker:
 
         items = [Param(k, str(v)[:6000]) for k, v in params.items()]
         for i in range(0, len(items), 100):
-            self.store.client.log_batch(self.run_id, params=items[i : i + 100])
+            self._send(self.store.client.log_batch, self.run_id, params=items[i : i + 100])
 
     def log_artifact(self, path: Path | str, folder: str | None = None) -> None:
-        self.store.client.log_artifact(self.run_id, str(path), folder)
+        self._send(self.store.client.log_artifact, self.run_id, str(path), folder)
 
     def log_artifacts(self, folder: Path | str, under: str | None = None) -> None:
-        self.store.client.log_artifacts(self.run_id, str(folder), under)
+        self._send(self.store.client.log_artifacts, self.run_id, str(folder), under)
 
     def set_tag(self, key: str, value: str) -> None:
-        self.store.client.set_tag(self.run_id, key, value)
+        self._send(self.store.client.set_tag, self.run_id, key, value)
 
     def log_text(self, text: str, name: str) -> None:
-        self.store.client.log_text(self.run_id, text, name)
+        self._send(self.store.client.log_text, self.run_id, text, name)
+
+    def log_datasets(self, splits: dict[str, tuple[Path, str]]) -> None:
+        """The splits a run trains and is tested on, as MLflow dataset inputs (the runs table's Dataset column):
+        split -> (cache folder, what it holds, e.g. its seed range). The digest is the cache key."""
+        import json
+
+        from mlflow.entities import Dataset, DatasetInput, InputTag
+
+        inputs = [DatasetInput(Dataset(name=split, digest=Path(folder).name.rsplit("-", 1)[-1][:36], source_type="local",
+                                       source=json.dumps({"uri": str(Path(folder).absolute()), "holds": holds})),
+                               [InputTag("mlflow.data.context", split)])
+                  for split, (folder, holds) in splits.items()]
+        self._send(self.store.client.log_inputs, self.run_id, inputs)
+
+    def _send(self, call, *args, **kwargs) -> None:
+        """One call to the store; a store that stops answering mid-run (a dead server) fails the job in one line.
+        Nothing is lost: the job's next start resumes this run from its snapshot, and the steps the store did not
+        receive are trained and logged again (those it has are not logged twice)."""
+        from mlflow.exceptions import MlflowException
+        from requests.exceptions import RequestException
+
+        try:
+            call(*args, **kwargs)
+        except (MlflowException, RequestException) as err:
+            first = str(err).strip().splitlines()[0][:300] if str(err).strip() else err.__class__.__name__
+            raise TrackingError(f"the tracking store {self.store.uri} stopped taking run {self.run_id}'s data ({first}); "
+                                "bring it back and run the same command again: the job resumes from its snapshot")
 
 
 def prior_run(store: Store, run_id: str, stale_after_s: float):
@@ -294,6 +322,7 @@ def job_run(store: Store, name: str, tags: dict[str, str], parent_id: str | None
         with contextlib.suppress(Exception):
             tracker.log_text("".join(traceback.format_exception(err)), "traceback.txt")
             store.client.set_tag(run_id, "ablate.error", f"{err.__class__.__name__}: {err}"[:5000])
-        end_run(store, run_id, "KILLED" if isinstance(err, (KeyboardInterrupt, SystemExit)) else "FAILED")
+        with contextlib.suppress(Exception):  # a store that is down keeps the run RUNNING: its orphan is ended later
+            end_run(store, run_id, "KILLED" if isinstance(err, (KeyboardInterrupt, SystemExit)) else "FAILED")
         raise
     end_run(store, run_id, "FINISHED")

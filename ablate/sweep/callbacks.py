@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +36,8 @@ class SweepCallback(Callback):
             log.warning("run %s ended KILLED: %s", run_id, reason)
         sweep_dir = Path(config.hydra.sweep.dir)
         overrides = " ".join(config.hydra.overrides.task)
-        parent = tracking.start_parent(store, sweep_dir.name, {"ablate.sweep_dir": str(sweep_dir.absolute()),
+        name = f"{config.hydra.runtime.choices.get('experiment') or 'sweep'} {time.strftime('%Y-%m-%d %H:%M')}"
+        parent = tracking.start_parent(store, name, {"ablate.sweep_dir": str(sweep_dir.absolute()),
                                                                 "ablate.overrides": overrides[:5000],
                                                                 "ablate.git_commit": git_commit()})
         os.environ[PARENT_ENV] = parent  # inherited by the jobs, in this process or the launcher's workers

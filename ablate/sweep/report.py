@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import math
 import sys
 from pathlib import Path
 
@@ -82,10 +83,16 @@ def bar_chart(rep: Report, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    cols = columns(rep)
-    fig, axes = plt.subplots(1, max(1, len(cols)), figsize=(2.2 * max(1, len(cols)), 2.6), squeeze=False)
+    cols = columns(rep)  # METRICS' order: the headline metrics (ADE, ADE / CV, FDE, collision) first
+    ncols = min(4, max(1, len(cols)))  # a grid that fits a page, not a strip of every panel
+    nrows = math.ceil(max(1, len(cols)) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(2.4 * ncols, 2.1 * nrows), squeeze=False)
     variants = sorted(rep.rows)
-    for ax, k in zip(axes[0], cols):
+    for i, ax in enumerate(axes.flat):
+        if i >= len(cols):
+            ax.set_axis_off()
+            continue
+        k = cols[i]
         means = [rep.rows[v][k].mean if rep.rows[v][k].n else 0.0 for v in variants]
         stds = [rep.rows[v][k].std for v in variants]
         ax.bar(variants, means, yerr=stds, capsize=3, color="#4c72b0")

@@ -55,20 +55,25 @@ class MlflowServer:
     """scripts/mlflow-server.sh on a free port, over a fresh PostgreSQL database."""
 
     def __init__(self, tmp: Path) -> None:
-        self.db = postgres_database()
+        self.db, self.tmp = postgres_database(), tmp
         self.port = free_port()
         self.uri = f"http://127.0.0.1:{self.port}"
+        self.log = open(tmp / "server.log", "w")
+        self.start_s = self._start()
+        print(f"\nMLflow server on PostgreSQL up in {self.start_s:.1f} s")
+
+    def _start(self) -> float:
         env = {**os.environ, "BIN": str(Path(os.sys.executable).parent), "ABLATE_SERVER_PORT": str(self.port),
                "ABLATE_DB_URI": f"postgresql+psycopg2://ablate:ablate@127.0.0.1:5432/{self.db}",
-               "ABLATE_ARTIFACTS": str(tmp / "artifacts"), "ABLATE_SERVER_WORKERS": "1"}
-        self.log = open(tmp / "server.log", "w")
+               "ABLATE_ARTIFACTS": str(self.tmp / "artifacts"), "ABLATE_SERVER_WORKERS": "1"}
         t0 = time.perf_counter()
         self.proc = subprocess.Popen(["bash", str(ROOT / "scripts" / "mlflow-server.sh")], env=env, stdout=self.log,
                                      stderr=subprocess.STDOUT, start_new_session=True)
         deadline = t0 + 120
         while time.perf_counter() < deadline:
             if self.proc.poll() is not None:
-                raise RuntimeError(f"the MLflow server exited {self.proc.returncode}: {(tmp / 'server.log').read_text()[-2000:]}")
+                raise RuntimeError(f"the MLflow server exited {self.proc.returncode}: "
+                                   f"{(self.tmp / 'server.log').read_text()[-2000:]}")
             try:
                 with urllib.request.urlopen(self.uri + "/health", timeout=2) as r:
                     if r.status == 200:
@@ -77,8 +82,16 @@ class MlflowServer:
                 time.sleep(0.25)
         else:
             raise RuntimeError("the MLflow server did not answer /health within 120 s")
-        self.start_s = time.perf_counter() - t0
-        print(f"\nMLflow server on PostgreSQL up in {self.start_s:.1f} s")
+        return time.perf_counter() - t0
+
+    def kill(self) -> None:
+        """The server dies (SIGKILL to its process group); its database stays."""
+        os.killpg(self.proc.pid, 9)
+        self.proc.wait(20)
+
+    def restart(self) -> None:
+        """The same server again: the same port and PostgreSQL database."""
+        self._start()
 
     def close(self) -> None:
         os.killpg(self.proc.pid, 15)

@@ -43,6 +43,42 @@ def test_a_sweep_logs_through_the_server_and_the_report_reads_it_back(server, tm
     assert "| A | 1 |" in out.stdout and "| B | 1 |" in out.stdout
 
 
+def test_a_server_that_dies_mid_run_fails_it_in_one_line_and_the_rerun_resumes_without_duplicates(tmp_path):
+    """The choice for a dead server: the run fails clearly (exit 2, one line) and the same command, once the server
+    is back, resumes it from its snapshot; the steps the server had are not logged twice, and none is missing."""
+    import time
+
+    from helpers.process import Running
+
+    srv = MlflowServer(tmp_path)
+    try:
+        steps = 1500
+        args = ["variant=A", *TINY, f"trainer.steps={steps}", f"trainer.eval_every={steps}", "trainer.snapshot_every=20",
+                "tracking=server", f"tracking.uri={srv.uri}", "tracking.flush_every=20", "tracking.timeout_s=3",
+                f"hydra.run.dir={tmp_path}/job", f"data.root={tmp_path}/cache", "interpret.enabled=false"]
+        victim = Running(tmp_path, args)
+        s = open_store(TrackingConfig(uri=srv.uri))
+        end = time.monotonic() + 180
+        while not (tmp_path / "job" / "snapshot.pt").exists() or not s.client.search_runs([s.experiment_id]):
+            assert victim.proc.poll() is None and time.monotonic() < end, victim.output[-3000:]
+            time.sleep(0.1)
+        time.sleep(1.0)
+        srv.kill()
+        rc = victim.finish(timeout=120)
+        errors = [ln for ln in victim.output.splitlines() if ln.startswith("ablate-train: error:")]
+        assert rc == 2 and len(errors) == 1 and "stopped taking run" in errors[0], victim.output[-3000:]
+        srv.restart()
+        again = Running(tmp_path, args)
+        assert again.finish(timeout=300) == 0, again.output[-3000:]
+        s = open_store(TrackingConfig(uri=srv.uri))
+        (run,) = s.client.search_runs([s.experiment_id])
+        assert run.info.status == "FINISHED" and run.data.tags.get("ablate.resumed") == "1"
+        logged = sorted(m.step for m in s.client.get_metric_history(run.info.run_id, "train.loss"))
+        assert logged == list(range(1, steps + 1))  # none lost, none twice
+    finally:
+        srv.close()
+
+
 def test_a_bare_postgresql_uri_is_refused_with_the_fix():
     res = subprocess.run(["bash", str(ROOT / "scripts" / "mlflow-server.sh")], capture_output=True, text=True, timeout=30,
                          env={"PATH": "/usr/bin:/bin", "ABLATE_DB_URI": "postgresql://u:p@127.0.0.1/x"})

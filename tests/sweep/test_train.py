@@ -165,6 +165,10 @@ def test_a_single_run_is_its_own_top_level_run(tmp_path):
     s = store(tmp_path)
     runs = s.client.search_runs([s.experiment_id])
     assert len(runs) == 1 and runs[0].info.status == "FINISHED" and "mlflow.parentRunId" not in runs[0].data.tags
+    inputs = {d.dataset.name: d.dataset for d in runs[0].inputs.dataset_inputs}  # the runs table's Dataset column
+    assert sorted(inputs) == ["test", "train", "val"]
+    for split, d in inputs.items():
+        assert (tmp_path / "cache" / "data" / f"{split}-{d.digest}").is_dir() and "world seeds" in d.source
 
 
 @pytest.mark.slow

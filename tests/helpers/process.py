@@ -1,0 +1,46 @@
+"""ablate-train as a process of its own, its output read as it comes: for tests that interrupt it."""
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+
+class Running:
+    """ablate-train in its own process group, its output read as it comes."""
+
+    def __init__(self, tmp: Path, args: list[str]):
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self.proc = subprocess.Popen([sys.executable, "-m", "ablate.train", *args], cwd=tmp, env=env, text=True,
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
+    def wait_for(self, marker: str, timeout: float = 120) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and self.proc.poll() is None:
+            if any(marker in ln for ln in self.lines):
+                return True
+            time.sleep(0.02)
+        return any(marker in ln for ln in self.lines)
+
+    def finish(self, timeout: float = 300) -> int:
+        rc = self.proc.wait(timeout)
+        self._reader.join(10)
+        return rc
+
+    @property
+    def output(self) -> str:
+        return "".join(self.lines)
+
+
+def run(tmp: Path, args: list[str]) -> tuple[int, str]:
+    r = Running(tmp, args)
+    return r.finish(), r.output
