@@ -123,9 +123,14 @@ def open_store(cfg: TrackingConfig) -> Store:
                 where = None if cfg.uri else (Path(cfg.root).expanduser().absolute() / "artifacts").as_uri()
                 exp_id = client.create_experiment(cfg.experiment, artifact_location=where)
     except Exception as err:  # MLflow raises many kinds; the message is what the user needs
-        first = str(err).strip().splitlines()[0] if str(err).strip() else err.__class__.__name__
-        raise TrackingError(f"cannot open the tracking store {uri}: {first}") from None
+        raise TrackingError(f"cannot open the tracking store {uri}: {_first_line(err)}") from None
     return Store(client, uri, exp_id)
+
+
+def _first_line(err: BaseException) -> str:
+    """MLflow's errors span many lines (a request, a traceback of the server's): the first says what failed."""
+    text = str(err).strip()
+    return text.splitlines()[0] if text else err.__class__.__name__
 
 
 def owner_tags() -> dict[str, str]:
@@ -273,8 +278,8 @@ class RunTracker:
         try:
             call(*args, **kwargs)
         except (MlflowException, RequestException) as err:
-            first = str(err).strip().splitlines()[0][:300] if str(err).strip() else err.__class__.__name__
-            raise TrackingError(f"the tracking store {self.store.uri} stopped taking run {self.run_id}'s data ({first}); "
+            raise TrackingError(f"the tracking store {self.store.uri} stopped taking run {self.run_id}'s data "
+                                f"({_first_line(err)[:300]}); "
                                 "bring it back and run the same command again: the job resumes from its snapshot")
 
 

@@ -127,9 +127,9 @@ def _train(app, out_dir: Path, run, multirun: bool) -> dict[str, float]:
         run.log_params({"model.parameters": sum(p.numel() for p in model.parameters()),
                         "job.threads": torch.get_num_threads(), "job.pid": os.getpid(), "job.host": os.uname().nodename})
     if run is not None:
-        splits = {"train": app.data.train, "val": app.data.val, "test": app.data.test}
-        run.log_datasets({s: (p, f"world seeds {splits[s].seed_start}..{splits[s].seed_start + splits[s].n - 1} "
-                                 f"({splits[s].n} samples)") for s, p in paths.items()})
+        spans = {s: getattr(app.data, s) for s in paths}
+        run.log_datasets({s: (p, f"world seeds {spans[s].seed_start}..{spans[s].seed_start + spans[s].n - 1} "
+                                 f"({spans[s].n} samples)") for s, p in paths.items()})
     ckpt, samples = out_dir / "model.pt", {}
     final = fit(model, ds["train"], ds["val"], ds["test"], replace(app.trainer, seed=app.seed), app.optim, app.loss,
                 run if run is not None else MemoryTracker(), app.world.dt_s, ckpt if run is not None else None,

@@ -47,10 +47,15 @@ class Perception(nn.Module):
         self.object_features, self.object_attention, self.perception_rnn = features, attention, rnn
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        f_o = self.object_features(x)
-        alpha_o = self.object_attention(f_o)
-        a_o = attend(alpha_o, f_o)
-        return a_o, alpha_o, self.perception_rnn(a_o)
+        return perceive(self.object_features, self.object_attention, self.perception_rnn, x)
+
+
+def perceive(features: nn.Module, attention: nn.Module, rnn: nn.Module, x: torch.Tensor):
+    """x (B, |O|, H, W) -> A_O (B, d, h, w), alpha_O (B, h, w), PerceptionRNN's box logits (B, K, h, w)."""
+    f_o = features(x)
+    alpha_o = attention(f_o)
+    a_o = attend(alpha_o, f_o)
+    return a_o, alpha_o, rnn(a_o)
 
 
 class Driver(nn.Module):
@@ -85,7 +90,8 @@ class Driver(nn.Module):
         f = self.features(x[:, self.idx_bottleneck])  # (B, d, h, w)
         alpha_o = object_logits = None
         if self.perception:
-            a_o, alpha_o, object_logits = Perception.forward(self, x[:, self.idx_objects])
+            a_o, alpha_o, object_logits = perceive(self.object_features, self.object_attention, self.perception_rnn,
+                                                   x[:, self.idx_objects])
             f = torch.cat([f, a_o], 1)  # (B, 2d, h, w)
         alpha = self.attention(f) if self.attention is not None else None
         if self.bottleneck is not None:

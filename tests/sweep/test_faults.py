@@ -15,8 +15,8 @@ import torch
 
 import helpers.train
 from helpers.process import Running, run
+from helpers.train import store
 
-from ablate.tracking import TrackingConfig, open_store
 
 pytestmark = pytest.mark.slow
 
@@ -29,7 +29,7 @@ def check_store(tmp: Path, jobs: int) -> list:
     finished run's checkpoint loads. -> the finished runs."""
     db = tmp / "runs" / "mlflow.db"
     assert sqlite3.connect(db).execute("PRAGMA integrity_check").fetchone()[0] == "ok"
-    s = open_store(TrackingConfig(root=str(tmp / "runs")))
+    s = store(tmp)
     runs = s.client.search_runs([s.experiment_id], max_results=1000)
     assert not [r.info.run_name for r in runs if r.info.status == "RUNNING"]
     trained = [r for r in runs if r.data.tags.get("ablate.role") != "sweep" and "ablate.reused_run" not in r.data.tags]
@@ -77,7 +77,7 @@ def test_sigterm_ends_the_run_killed_and_the_next_run_resumes_it(tmp_path):
     victim.proc.send_signal(signal.SIGTERM)  # what `kill` sends
     assert victim.finish() == 130, victim.output[-3000:]
     assert "interrupted: the runs in progress ended KILLED" in victim.output
-    s = open_store(TrackingConfig(root=str(tmp_path / "runs")))
+    s = store(tmp_path)
     (killed,) = s.client.search_runs([s.experiment_id])
     assert killed.info.status == "KILLED"
     logged_before = len(s.client.get_metric_history(killed.info.run_id, "train.loss"))
@@ -157,7 +157,7 @@ def test_four_sweeps_at_once_on_one_fresh_store_all_complete_with_every_metric(t
         assert sw.finish() == 0, (i, sw.output[-3000:])
         for error in ("database is locked", "duplicate column", "already exists"):
             assert error not in sw.output, (i, sw.output[-3000:])
-    s = open_store(TrackingConfig(root=str(tmp_path / "runs")))
+    s = store(tmp_path)
     runs = s.client.search_runs([s.experiment_id], max_results=1000)
     parents = [r for r in runs if r.data.tags.get("ablate.role") == "sweep"]
     kids = [r for r in runs if r.data.tags.get("ablate.role") != "sweep"]
