@@ -104,9 +104,11 @@ class TrainerConfig:
 
 @dataclass
 class OptimConfig:
-    """Adam with an exponentially decaying learning rate (the paper's training)."""
+    """Adam with an exponentially decaying learning rate (the paper's training), or a cosine decay to zero at
+    trainer.steps (what a short budget can afford: the last steps at a small rate fit the offsets)."""
 
     lr: float = 1e-3
+    schedule: str = "exp"  # exp: times lr_decay every lr_decay_steps | cosine: half a cosine to 0 at trainer.steps
     lr_decay: float = 0.5  # the learning rate is multiplied by this every lr_decay_steps (exponentially)
     lr_decay_steps: int = 1000
     grad_clip: float = 10.0
@@ -124,11 +126,18 @@ class OptimConfig:
             raise ValueError("optim.lr_decay_steps must be >= 1 and optim.grad_clip > 0")
         if self.warmup_steps < 0:
             raise ValueError(f"optim.warmup_steps must be >= 0, got {self.warmup_steps}")
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"optim.schedule: unknown option {self.schedule!r}; valid: {', '.join(SCHEDULES)}")
 
-    def factor(self, step: int) -> float:
-        """The learning rate's multiplier after `step` optimiser steps: warm-up, then exponential decay."""
+    def factor(self, step: int, total: int) -> float:
+        """The learning rate's multiplier after `step` of `total` optimiser steps: warm-up, then the decay."""
         warm = min(1.0, (step + 1) / self.warmup_steps) if self.warmup_steps else 1.0
+        if self.schedule == "cosine":
+            return warm * 0.5 * (1.0 + math.cos(math.pi * min(step, total) / total))
         return warm * self.lr_decay ** (step / self.lr_decay_steps)
+
+
+SCHEDULES = ("exp", "cosine")
 
 
 def channels_last_hazards(model: torch.nn.Module) -> list[str]:
@@ -337,7 +346,7 @@ def _shard(batch: dict[str, torch.Tensor], rank: int, world: int) -> dict[str, t
 def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: OptimConfig, weights: LossWeights,
         tracker: Tracker, dt: float, checkpoint: Path | None = None, snapshot: Path | None = None,
         samples: dict[str, np.ndarray] | None = None) -> dict[str, float]:
-    """Adam with exponential learning-rate decay; periodic validation; a final test; a checkpoint.
+    """Adam on optim.schedule; periodic validation; a final test; a checkpoint.
     Seed the model's construction too (`seed_everything` before `build_model`) for a repeatable run.
 
     `snapshot`: every cfg.snapshot_every steps the whole training state (weights, optimiser, schedule, data
@@ -363,7 +372,7 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     if cfg.channels_last:
         model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), lr=optim.lr, eps=optim.eps)
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: optim.factor(step))
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: optim.factor(step, cfg.steps))
     batches = Batches(train_ds, cfg.batch_size, gen)
     first = 1
     if snapshot is not None and Path(snapshot).exists():

@@ -143,6 +143,17 @@ def test_bad_trainer_and_optim_config():
         OptimConfig(lr=0.0)
     with pytest.raises(ValueError, match="optim.lr_decay must lie in"):
         OptimConfig(lr_decay=1.5)
+    with pytest.raises(ValueError, match="optim.schedule: unknown option 'cos'; valid: exp, cosine"):
+        OptimConfig(schedule="cos")
+
+
+def test_schedules():
+    exp = OptimConfig(lr_decay=0.5, lr_decay_steps=100)
+    assert [exp.factor(s, 1000) for s in (0, 100, 200)] == [1.0, 0.5, 0.25]  # the total does not matter
+    cos = OptimConfig(schedule="cosine", warmup_steps=10)
+    assert cos.factor(0, 100) == pytest.approx(0.1 * 0.5 * (1 + math.cos(0.0)))  # warm-up times the cosine
+    assert cos.factor(50, 100) == pytest.approx(0.5)
+    assert cos.factor(100, 100) == pytest.approx(0.0) and cos.factor(150, 100) == pytest.approx(0.0)
 
 
 def test_bad_loss_weight():
