@@ -56,7 +56,8 @@ class TrainerConfig:
     eval_every: int = 100
     threads: int = 2
     seed: int = 0
-    # channels_last: on a CPU, refused for models torch 2.13.0 crashes on (`channels_last_hazards`); off by default
+    # the channels_last memory layout (~1.2x on a CPU); on a CPU a model with a convolution torch 2.13.0 crashes
+    # on under it (`channels_last_hazards`) trains contiguous, with a warning
     channels_last: bool = False
     # torch.compile of the training forward and backward (inductor); its cache persists under
     # <data.root>/inductor, so a model shape is compiled once, not once per job
@@ -358,17 +359,17 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     dist = torch.distributed.is_available() and torch.distributed.is_initialized()
     rank, world = (torch.distributed.get_rank(), torch.distributed.get_world_size()) if dist else (0, 1)
     device = cfg.torch_device()
-    if cfg.device == "auto" and device.type == "cpu" and (cfg.precision != "32" or cfg.channels_last):
-        log.warning("trainer.device=auto found no GPU: training on the CPU in fp32 without channels_last "
-                    "(bf16 autocast is slower there, and channels_last crashes in some backward passes)")
-        cfg = dataclasses.replace(cfg, precision="32", channels_last=False)
+    if cfg.device == "auto" and device.type == "cpu" and cfg.precision != "32":
+        log.warning("trainer.device=auto found no GPU: training on the CPU in fp32 (bf16 autocast is slower there)")
+        cfg = dataclasses.replace(cfg, precision="32")
     if device.type == "cuda":
         device = torch.device("cuda", torch.cuda.current_device())  # this rank's GPU (set from LOCAL_RANK)
     model = model.to(device)
     if cfg.channels_last and device.type == "cpu" and (hazards := channels_last_hazards(model)):
-        raise ValueError(f"trainer.channels_last: torch {torch.__version__} crashes on a CPU in the weight gradient of a "
-                         f"strided 1x1 convolution with fewer than 16 input channels ({', '.join(hazards)}); set "
-                         "trainer.channels_last=false or make model.feature_net.width >= 16")
+        log.warning("trainer.channels_last is off for this model: torch %s crashes on a CPU in the weight gradient of "
+                    "a strided 1x1 convolution with fewer than 16 input channels (%s); it trains contiguous (make "
+                    "model.feature_net.width >= 16 to have it)", torch.__version__, ", ".join(hazards))
+        cfg = dataclasses.replace(cfg, channels_last=False)
     if cfg.channels_last:
         model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), lr=optim.lr, eps=optim.eps)

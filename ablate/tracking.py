@@ -119,12 +119,22 @@ def open_store(cfg: TrackingConfig) -> Store:
             exp = client.get_experiment_by_name(cfg.experiment)
             if exp is not None:
                 exp_id = exp.experiment_id
-            else:  # artifacts beside the database, not in ./mlruns of whatever folder this runs from
-                where = None if cfg.uri else (Path(cfg.root).expanduser().absolute() / "artifacts").as_uri()
-                exp_id = client.create_experiment(cfg.experiment, artifact_location=where)
+            else:
+                exp_id = client.create_experiment(cfg.experiment, artifact_location=artifact_root(cfg, uri))
     except Exception as err:  # MLflow raises many kinds; the message is what the user needs
         raise TrackingError(f"cannot open the tracking store {uri}: {_first_line(err)}") from None
     return Store(client, uri, exp_id)
+
+
+def artifact_root(cfg: TrackingConfig, uri: str) -> str | None:
+    """Where a new experiment keeps its artifacts: a server decides for itself (None); a database the job opens
+    directly keeps them beside an sqlite file, or under tracking.root, never in ./mlruns of whatever folder
+    the job runs from (MLflow's default)."""
+    if uri.split(":", 1)[0].lower() in ("http", "https"):
+        return None
+    if uri.startswith("sqlite:"):
+        return (Path(uri.split(":///", 1)[-1]).parent / "artifacts").absolute().as_uri()
+    return (Path(cfg.root).expanduser().absolute() / "artifacts").as_uri()
 
 
 def _first_line(err: BaseException) -> str:

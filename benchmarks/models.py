@@ -1,15 +1,17 @@
 """Training throughput per variant, and what surrounds the training step (figures, not a timed test).
 
 One table, every figure measured in this run on this machine, ratios side by side:
-- samples/s eager (trainer.threads threads, one job), compiled (torch.compile, warm cache) and packed
-  (cores // 1 jobs of one thread each, all at once: their summed samples/s);
+- samples/s eager (trainer.threads threads, one job), channels_last (cl, the same job in that memory layout),
+  compiled (torch.compile, warm cache) and packed (cores // 1 jobs of one thread each, all at once: their summed
+  samples/s);
 - compile start-up: the first compiled step with an empty inductor cache (cold) and with the cache a
   previous process left (warm);
 - GFLOP per sample (torch.utils.flop_counter) and GFLOP/s eager against the fp32 matmul ceiling;
-- the engine's fit() against a bare loop over the same model and batches: overhead in %, and the share of
-  each step spent waiting for the next batch (the data loader);
-- a job's fixed cost: a fresh process importing ablate, opening the store, building the model and taking
-  its first step.
+- the engine's fit() (logging to a real sqlite store, snapshots on) against a bare loop over the same model
+  and batches, per step in the steady state (a short and a long run of each, differenced): overhead in %, and
+  the share of each step spent waiting for the next batch (the data loader);
+- a job's fixed cost: a fresh process importing ablate, opening the sweep's store, building the model and
+  taking its first step, each part timed.
 
     python benchmarks/models.py [--variants A,F] [--steps 20] [--batch 16] [--no-compile] [--size cpu|paper]
                                 [--out docs/throughput.md]
@@ -38,6 +40,10 @@ from models import build, batches, step
 model, opt, data = build(args["variant"], args["size"], args["batch"]), None, None
 opt = torch.optim.Adam(model.parameters(), lr=1e-4)
 data = batches(args["batch"], model)
+if args["channels_last"]:
+    model = model.to(memory_format=torch.channels_last)
+    for b in data:
+        b["inputs"] = b["inputs"].contiguous(memory_format=torch.channels_last)
 fn = torch.compile(model) if args["compile"] else model
 t0 = time.perf_counter()
 step(fn, opt, data[0])
@@ -94,10 +100,11 @@ def step(model, opt, b) -> None:
     opt.step()
 
 
-def child(variant: str, size: str, batch: int, steps: int, threads: int, compile_: bool, cache: str) -> subprocess.Popen:
+def child(variant: str, size: str, batch: int, steps: int, threads: int, compile_: bool, cache: str,
+          channels_last: bool = False) -> subprocess.Popen:
     env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": cache, "OMP_NUM_THREADS": str(threads)}
     args = json.dumps({"variant": variant, "size": size, "batch": batch, "steps": steps, "threads": threads,
-                       "compile": compile_, "bench": str(Path(__file__).parent)})
+                       "compile": compile_, "channels_last": channels_last, "bench": str(Path(__file__).parent)})
     return subprocess.Popen([sys.executable, "-c", CHILD, args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=env, cwd=ROOT)
 
@@ -134,56 +141,79 @@ def flops_per_sample(variant: str, size: str, batch: int) -> float:
 
 
 def engine_overhead(variant: str, batch: int, steps: int, threads: int) -> tuple[float, float]:
-    """fit()'s training loop against a bare loop over the same model and batches, in this process (the bare
-    loop first and last, the best of both), and fit's loader wait per step."""
+    """fit()'s training loop against a bare loop over the same model and batches, in this process, per step in
+    the steady state: each is timed over a short and a long run and the difference taken, so the first (cold)
+    step and every other cost paid once cancel out. fit logs to a real sqlite MLflow store (RunTracker) and
+    runs its snapshots; evaluation is left out (not part of the loop). Also fit's loader wait per step."""
     import torch
 
     from ablate import engine
-    from ablate.engine import MemoryTracker, OptimConfig, TrainerConfig, fit
+    from ablate.engine import OptimConfig, TrainerConfig, fit
     from ablate.losses import LossWeights
+    from ablate.tracking import RunTracker, TrackingConfig, open_store
 
+    torch.set_num_threads(threads)
     model = build(variant, "cpu", batch)
     data = batches(batch, model, 8)
     ds = [{k: v[i] for k, v in b.items()} | {"kind": torch.tensor(0, dtype=torch.int8),
                                              "cause_kinds": torch.zeros(7, dtype=torch.uint8)}
           for b in data for i in range(batch)]
+    short, long = 5, 5 + steps
 
-    def bare() -> float:
+    def bare(n: int) -> float:
         torch.manual_seed(0)
+        t = time.perf_counter()
         m = build(variant, "cpu", batch)
         opt = torch.optim.Adam(m.parameters(), lr=1e-4)
-        step(m, opt, data[0])
-        t = time.perf_counter()
-        for i in range(steps):
+        for i in range(n):
             step(m, opt, data[i % len(data)])
         return time.perf_counter() - t
 
-    first = bare()
-    tracker = MemoryTracker()
-    cfg = TrainerConfig(steps=steps + 1, batch_size=batch, eval_every=10**6, threads=threads, snapshot_every=0)
+    def fitted(n: int, store, run_id: str, folder: Path) -> tuple[float, float]:
+        tracker = RunTracker(store, run_id, 200)
+        cfg = TrainerConfig(steps=n, batch_size=batch, eval_every=10**6, threads=threads, snapshot_every=100)
+        t = time.perf_counter()
+        fit(build(variant, "cpu", batch), ds, ds, ds, cfg, OptimConfig(lr=1e-4), LossWeights(), tracker, 0.2,
+            snapshot=folder / f"snap{n}.pt")
+        tracker.flush()
+        return time.perf_counter() - t, tracker.store.client.get_run(run_id).data.metrics["time/loader_wait_frac"]
+
     evaluate = engine.evaluate
     engine.evaluate = lambda *a, **k: {}  # the training loop alone
     try:
-        fit(build(variant, "cpu", batch), ds, ds, ds, cfg, OptimConfig(lr=1e-4), LossWeights(), tracker, 0.2)
+        with tempfile.TemporaryDirectory() as tmp:
+            store = open_store(TrackingConfig(root=tmp))
+            runs = [store.client.create_run(store.experiment_id).info.run_id for _ in range(2)]
+            bare_s = [bare(long) - bare(short), bare(long) - bare(short)]
+            fit_short, _ = fitted(short, store, runs[0], Path(tmp))
+            fit_long, wait = fitted(long, store, runs[1], Path(tmp))
     finally:
         engine.evaluate = evaluate
-    timing = dict(tracker.history[-1][1])
-    fit_s = timing["time/train_s"] * steps / (steps + 1)  # its first step is in the figure: scale to `steps`
-    base = min(first, bare())
-    return fit_s / base - 1, timing["time/loader_wait_frac"]
+    return (fit_long - fit_short) / min(bare_s) - 1, wait
 
 
-def fixed_cost(tmp: Path) -> float:
-    """A fresh process: import ablate, open an sqlite store, build variant A, one training step."""
-    code = ("import time; t = time.perf_counter(); import sys; sys.path.insert(0, 'benchmarks'); import torch; "
-            "torch.set_num_threads(1); from ablate.tracking import TrackingConfig, open_store; "
-            f"open_store(TrackingConfig(root={str(tmp)!r})); from models import build, batches, step; "
-            "m = build('A', 'cpu', 16); o = torch.optim.Adam(m.parameters()); step(m, o, batches(16, m, 1)[0]); "
-            "print(time.perf_counter() - t)")
+FIXED = r"""
+import time; t = [time.perf_counter()]
+import sys; sys.path.insert(0, 'benchmarks')
+import torch, ablate.train; t.append(time.perf_counter())
+torch.set_num_threads(1)
+from ablate.tracking import TrackingConfig, open_store
+open_store(TrackingConfig(root=sys.argv[1])); t.append(time.perf_counter())
+from models import build, batches, step
+m = build('A', 'cpu', 16); t.append(time.perf_counter())
+o = torch.optim.Adam(m.parameters()); step(m, o, batches(16, m, 1)[0]); t.append(time.perf_counter())
+print(' '.join(str(b - a) for a, b in zip(t, t[1:])))
+"""
+
+
+def fixed_cost(tmp: Path) -> tuple[float, list[float]]:
+    """A fresh process as a sweep's job starts: import ablate's job entry point, open the sqlite store the sweep
+    made (it exists: a first call here makes it), build variant A, one training step. -> (wall time with the
+    interpreter's start-up, [imports, store, model, first step])."""
+    subprocess.run([sys.executable, "-c", FIXED, str(tmp)], capture_output=True, text=True, cwd=ROOT, check=True)
     t = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
-    float(out.stdout.strip().splitlines()[-1])
-    return time.perf_counter() - t  # interpreter start-up included
+    out = subprocess.run([sys.executable, "-c", FIXED, str(tmp)], capture_output=True, text=True, cwd=ROOT, check=True)
+    return time.perf_counter() - t, [float(x) for x in out.stdout.strip().splitlines()[-1].split()]
 
 
 def main() -> None:
@@ -209,13 +239,16 @@ def main() -> None:
     ceiling = matmul_ceiling(args.threads)
     say(f"fp32 matmul ceiling: {ceiling / 1e9:.1f} GFLOP/s ({args.threads} threads); packed: {jobs} jobs x 1 thread")
     with tempfile.TemporaryDirectory() as tmp:
-        fixed = fixed_cost(Path(tmp))
-        say(f"fixed cost of a job (fresh process: imports, store, model, first step): {fixed:.1f} s")
+        fixed, parts = fixed_cost(Path(tmp))
+        say(f"fixed cost of a job (fresh process, the sweep's store already made): {fixed:.1f} s = imports "
+            f"{parts[0]:.1f} + store {parts[1]:.1f} + model {parts[2]:.1f} + first step {parts[3]:.1f} + interpreter "
+            f"{fixed - sum(parts):.1f}")
         if args.size == "cpu":
             over, wait = engine_overhead("A", args.batch, args.steps, args.threads)
-            say(f"engine fit() vs a bare loop, variant A: {over:+.1%} time; loader wait {wait:.2%} of the step")
+            say(f"engine fit() vs a bare loop, variant A, steady state ({args.steps} steps): {over:+.1%} time per step; "
+                f"loader wait {wait:.2%} of the step")
         say(f"{'var':>3} {'GFLOP/sample':>12} {'eager/s':>8} {'GFLOP/s':>8} {'of ceil':>7} {'packed/s':>8} "
-              f"{'packed x':>8} {'compiled/s':>10} {'compiled x':>10} {'cold s':>7} {'warm s':>7}")
+              f"{'packed x':>8} {'cl/s':>6} {'cl x':>5} {'compiled/s':>10} {'compiled x':>10} {'cold s':>7} {'warm s':>7}")
         for v in args.variants.split(","):
             flops = flops_per_sample(v, args.size, args.batch)
             eager = result(child(v, args.size, args.batch, args.steps, args.threads, False, tmp))["samples_per_s"]
@@ -223,6 +256,8 @@ def main() -> None:
                          [child(v, args.size, args.batch, args.steps, 1, False, tmp) for _ in range(jobs)])
             line = (f"{v:>3} {flops / 1e9:>12.3f} {eager:>8.1f} {eager * flops / 1e9:>8.1f} {eager * flops / ceiling:>7.0%} "
                     f"{packed:>8.1f} {packed / eager:>7.2f}x")
+            cl = result(child(v, args.size, args.batch, args.steps, args.threads, False, tmp, True))["samples_per_s"]
+            line += f" {cl:>6.1f} {cl / eager:>4.2f}x"
             if not args.no_compile:
                 cache = tempfile.mkdtemp(dir=tmp)
                 cold = result(child(v, args.size, args.batch, args.steps, args.threads, True, cache))

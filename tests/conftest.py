@@ -1,5 +1,7 @@
 """Fixtures shared by every test module; `tests/` is on the path, so `helpers` imports as a package."""
 
+from pathlib import Path
+
 import pytest
 
 from ablate.raster import RasterConfig
@@ -14,3 +16,29 @@ def world() -> WorldConfig:
 @pytest.fixture
 def raster() -> RasterConfig:
     return RasterConfig()
+
+
+# Folders a library drops in the folder it runs from (MLflow's ./mlruns) when a store is opened carelessly: the
+# suite fails if one appears in the checkout or in the folder pytest started from.
+STRAYS = ("mlruns",)
+PLACES = {Path(__file__).resolve().parents[1], Path.cwd()}
+
+
+def _strays() -> set[Path]:
+    return {place / name for place in PLACES for name in STRAYS if (place / name).exists()}
+
+
+def pytest_sessionstart(session) -> None:
+    session.config.stash[_BEFORE] = _strays()
+
+
+def pytest_sessionfinish(session, exitstatus) -> None:
+    new = _strays() - session.config.stash.get(_BEFORE, set())
+    if new:
+        session.config.get_terminal_writer().line(
+            f"the tests left {', '.join(map(str, sorted(new)))}: a store was opened without ablate.tracking's "
+            "artifact root; open it with open_store", red=True)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+_BEFORE = pytest.StashKey[set]()

@@ -1,6 +1,7 @@
 """channels_last on this torch build's CPU: the crash it has (a strided 1x1 convolution's weight gradient with fewer
-than 16 input channels) is refused before training, and the CPU default model trains under it in a subprocess (an
-abort or a segfault there fails this test instead of killing pytest) to the contiguous layout's loss."""
+than 16 input channels) is found before training (a model that has one trains contiguous: tests/test_engine.py),
+and the CPU default model trains under it in a subprocess (an abort or a segfault there fails this test instead of
+killing pytest) to the contiguous layout's loss."""
 
 import json
 import os
@@ -11,8 +12,7 @@ from pathlib import Path
 import pytest
 
 from ablate.config import load
-from ablate.engine import MemoryTracker, OptimConfig, TrainerConfig, channels_last_hazards, fit
-from ablate.losses import LossWeights
+from ablate.engine import channels_last_hazards
 from ablate.models import build_model
 
 SCRIPT = r"""
@@ -41,13 +41,10 @@ def _model(feature_net: str):
     return build_model(a.model, a.raster, a.world)
 
 
-def test_the_hazard_is_found_and_refused_before_training():
+def test_the_hazard_is_found():
     hazards = channels_last_hazards(_model("debug"))  # width 8: every strided residual skip of its FeatureNets
     assert "features.stages.0.0.skip.0" in hazards and all(h.endswith("skip.0") for h in hazards)
-    assert channels_last_hazards(_model("cpu")) == []
-    cfg = TrainerConfig(steps=1, channels_last=True, threads=1)
-    with pytest.raises(ValueError, match=r"trainer.channels_last: torch .* crashes .* \(features.stages.0.0.skip.0, "):
-        fit(_model("debug"), [], [], [], cfg, OptimConfig(), LossWeights(), MemoryTracker(), 0.2)
+    assert channels_last_hazards(_model("cpu")) == []  # and so the CPU default trains channels_last (trainer=cpu)
 
 
 @pytest.mark.slow

@@ -216,9 +216,11 @@ def test_bf16_is_refused_on_the_cpu():
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="a GPU is present: auto means cuda here")
 def test_the_gpu_preset_without_a_gpu_trains_on_the_cpu_in_fp32_and_says_so(data, caplog):
-    m = _model("F")  # the debug FeatureNet: channels_last is refused for it on a CPU
+    m = _model("F")  # the debug FeatureNet: channels_last crashes its backward on a CPU, so it trains contiguous
     cfg = TrainerConfig(steps=1, batch_size=4, eval_every=100, device="auto", precision="bf16", channels_last=True)
     with caplog.at_level("WARNING", logger="ablate.engine"):
         final = fit(m, data["train"], data["val"], data["test"], cfg, OptimConfig(), LossWeights(), MemoryTracker(), 0.2)
     assert math.isfinite(final["test/ade"]) and next(m.parameters()).dtype == torch.float32
     assert "trainer.device=auto found no GPU: training on the CPU in fp32" in caplog.text
+    assert "trainer.channels_last is off for this model" in caplog.text and "features.stages.0.0.skip.0" in caplog.text
+    assert all(p.is_contiguous() for p in m.parameters())

@@ -1,4 +1,5 @@
-"""The dependency direction: world and raster import neither torch, hydra nor mlflow; only tracking imports mlflow."""
+"""The dependency direction: world and raster import neither torch, hydra nor mlflow; the model layers (nn, models,
+metrics, losses) import neither hydra nor mlflow; only tracking imports mlflow."""
 
 import ast
 from pathlib import Path
@@ -24,10 +25,25 @@ def imports(path: Path) -> set[str]:
 
 @pytest.mark.parametrize("leaf", LEAVES)
 def test_leaves_import_no_orchestration(leaf):
-    for path in (PKG / leaf).rglob("*.py"):
+    paths = list((PKG / leaf).rglob("*.py"))
+    assert paths, leaf
+    for path in paths:
         found = imports(path)
         assert not found & {"hydra", "omegaconf", "mlflow", "torch"}, path
         assert not any(m.startswith(("ablate.data", "ablate.config")) for m in found), path
+
+
+MODEL_LAYERS = ["nn", "models", "metrics.py", "losses.py"]
+
+
+@pytest.mark.parametrize("layer", MODEL_LAYERS)
+def test_model_layers_import_no_orchestration(layer):
+    paths = [PKG / layer] if layer.endswith(".py") else list((PKG / layer).rglob("*.py"))
+    assert paths and all(p.exists() for p in paths), layer
+    for path in paths:
+        found = imports(path)
+        assert not found & {"hydra", "omegaconf", "mlflow"}, path
+        assert not any(m.startswith(("ablate.config", "ablate.tracking", "ablate.sweep", "ablate.train")) for m in found), path
 
 
 def test_world_does_not_import_raster():

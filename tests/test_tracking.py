@@ -20,6 +20,22 @@ def test_default_uri_is_absolute_sqlite_under_the_root(tmp_path, monkeypatch):
     assert uri == f"sqlite:///{tmp_path / 'runs' / 'mlflow.db'}"
 
 
+@pytest.mark.parametrize("given", ["uri", "root"])
+def test_artifacts_beside_the_database_never_in_the_working_folder(tmp_path, monkeypatch, given):
+    """MLflow's default puts a database's artifacts in ./mlruns of whatever folder the job runs from."""
+    cwd, db = tmp_path / "cwd", tmp_path / "elsewhere" / "mlflow.db"
+    cwd.mkdir()
+    db.parent.mkdir()
+    monkeypatch.chdir(cwd)
+    cfg = TrackingConfig(uri=f"sqlite:///{db}") if given == "uri" else TrackingConfig(root=str(db.parent))
+    s = open_store(cfg)
+    with job_run(s, "job", {}) as run:
+        run.log_text("hello", "note.txt")
+    uri = s.client.get_run(run.run_id).info.artifact_uri
+    assert uri.startswith((db.parent / "artifacts").as_uri()), uri
+    assert (db.parent / "artifacts").is_dir() and list(cwd.iterdir()) == []
+
+
 def test_parent_with_children_batches_and_params(store):
     parent = start_parent(store, "sweep", {"ablate.sweep": "x"})
     for k in range(2):

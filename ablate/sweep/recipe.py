@@ -1,5 +1,6 @@
 """The recipe's own ablation: a sweep over `recipe=` (conf/recipe/, each one lever changed from the configured
-recipe) x variants x seeds, as one table: `ablate-report --recipe docs/recipe.md`."""
+recipe) x variants x seeds, as one table: `ablate-report --recipe docs/recipe.md`. A lever's default is chosen
+on this table, so it reads the validation split: the test split stays for the results."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ import math
 import statistics
 from pathlib import Path
 
-COLUMNS = {"test.ade_ratio": "ADE / CV", "test.decision_ade_ratio": "decision / CV", "test.rest_ade_ratio": "rest / CV",
+HEADLINE = "val.ade_ratio"
+COLUMNS = {HEADLINE: "ADE / CV", "val.decision_ade_ratio": "decision / CV", "val.rest_ade_ratio": "rest / CV",
            "train.samples_per_s": "samples/s"}
 CONF = Path(__file__).resolve().parents[2] / "conf" / "recipe"
 
@@ -57,12 +59,12 @@ def table(cells: dict[tuple[str, str], dict[str, list[float]]]) -> str:
             for k in COLUMNS:
                 xs = c.get(k, [])
                 digits = 0 if k == "train.samples_per_s" else 3
-                row.append("–" if not xs else f"{_mean(xs):.{digits}f}" + (f" (n={len(xs)})" if k == "test.ade_ratio" else ""))
+                row.append("–" if not xs else f"{_mean(xs):.{digits}f}" + (f" (n={len(xs)})" if k == HEADLINE else ""))
         for v in variants:
-            base, mine = cells.get(("default", v), {}).get("test.ade_ratio", []), cells.get((lv, v), {}).get("test.ade_ratio", [])
+            base, mine = cells.get(("default", v), {}).get(HEADLINE, []), cells.get((lv, v), {}).get(HEADLINE, [])
             row.append("–" if lv == "default" or not base or not mine else f"{_mean(mine) - _mean(base):+.3f}")
         out.append("| " + " | ".join(row) + " |")
-    out += ["", "ADE / CV: test ADE over constant velocity's on the same samples, mean over seeds (lower is better); "
+    out += ["", "ADE / CV: validation ADE over constant velocity's on the same samples, mean over seeds (lower is better); "
             "decision: samples where the expert departs from constant velocity by more than 1 m; rest: the others. "
             "Δ: the lever's ADE / CV minus the configured recipe's (negative: the lever helps)."]
     return "\n".join(out)

@@ -9,14 +9,14 @@ defaults:
   - override /model/feature_net: cpu
   - override /hydra/launcher: local
 data:
-  val: {n: 100}
+  val: {n: 100}   # the split the levers are chosen on
   test: {n: 300}
 trainer:
   steps: 120
   eval_every: 120
   threads: 1
 interpret:
-  enabled: false   # the table needs the test metrics only
+  enabled: false   # the table reads the validation metrics only (the defaults are chosen there)
 hydra:
   mode: MULTIRUN
   sweeper:
