@@ -1,9 +1,10 @@
-"""Training and evaluation as plain functions. Metrics go to a Tracker; nothing here imports MLflow."""
+"""Training as plain functions: the trainer's and optimiser's settings, one step, and fit (validation, a final test,
+a checkpoint, resumable snapshots). Metrics go to a Tracker; nothing here imports MLflow. Evaluation is in
+`ablate.evaluation`, batching in `ablate.data.batches`, checkpoint and snapshot files in `ablate.checkpoint`."""
 
 from __future__ import annotations
 
 import dataclasses
-import io
 import logging
 import math
 import random
@@ -15,14 +16,12 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from ablate import losses, metrics
-from ablate.fs import atomic_write
+from ablate import losses
+from ablate.checkpoint import load_snapshot, save_checkpoint, save_snapshot
+from ablate.data.batches import Batches, shard
+from ablate.evaluation import autocast, evaluate, prepare, speed, to_float
 from ablate.losses import LossWeights
-from ablate.models import decode
-from ablate.models.driver import Driver, DriverOutput
-from ablate.raster.channels import target_names
-from ablate.world import KINDS
-from ablate.world.scenarios import EGO_LENGTH_M, EGO_WIDTH_M
+from ablate.models.driver import Driver
 
 log = logging.getLogger("ablate.engine")
 
@@ -167,15 +166,6 @@ def seed_everything(seed: int, threads: int) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
 
-def _prepare(batch: dict[str, torch.Tensor], channels_last: bool, device: torch.device | None = None) -> torch.Tensor:
-    x = batch["inputs"] if device is None else batch["inputs"].to(device, non_blocking=True)
-    return x.contiguous(memory_format=torch.channels_last) if channels_last else x
-
-
-def _autocast(device: torch.device, precision: str):
-    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
-
-
 def train_step(model: Driver, batch: dict[str, torch.Tensor], opt: torch.optim.Optimizer, weights: LossWeights,
                step: int, grad_clip: float = 10.0, channels_last: bool = False, precision: str = "32") -> dict[str, float]:
     """One optimiser step. `model` may be wrapped in DistributedDataParallel (its gradients are then averaged)."""
@@ -183,9 +173,9 @@ def train_step(model: Driver, batch: dict[str, torch.Tensor], opt: torch.optim.O
     device = next(core.parameters()).device
     batch = {k: v.to(device, non_blocking=True) for k, v in batch.items()}
     model.train()
-    with _autocast(device, precision):
-        out = model(_prepare(batch, channels_last), _speed(batch))
-    out = _float(out)
+    with autocast(device, precision):
+        out = model(prepare(batch, channels_last), speed(batch))
+    out = to_float(out)
     loss, terms = losses.total(out, losses.targets(batch, core.grid, core.steps, weights.waypoint_sigma), weights)
     if not torch.isfinite(loss):
         bad = ", ".join(f"{k}={v.item():.3g}" for k, v in terms.items() if not torch.isfinite(v)) or "the weighted sum"
@@ -195,153 +185,6 @@ def train_step(model: Driver, batch: dict[str, torch.Tensor], opt: torch.optim.O
     torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
     opt.step()
     return {"loss": loss.item(), **{f"loss_{k}": v.item() for k, v in terms.items()}}
-
-
-def _float(out: DriverOutput, device: torch.device | None = None) -> DriverOutput:
-    """Autocast's bf16 outputs back to fp32 (losses and metrics in full precision), optionally moved."""
-    moved = {f.name: (v.float() if v.is_floating_point() else v).to(device or v.device) if isinstance(v, torch.Tensor) else v
-             for f in dataclasses.fields(out) for v in [getattr(out, f.name)]}
-    return DriverOutput(**moved)
-
-
-DECISION_M = 1.0  # a sample is a decision when the expert's plan departs from constant velocity by more than this
-RATIO_FLOOR_M = 0.01  # ADE / CV is not given (NaN) where CV's ADE is below this: a standing ego, CV exact
-
-
-@torch.no_grad()
-def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_last: bool = False,
-             precision: str = "32", samples: dict[str, np.ndarray] | None = None) -> dict[str, float]:
-    """Every metric over a split: the model's and the constant-velocity baseline's ADE/FDE, collision,
-    off-road, attention entropy and the causal-attention scores, the loss terms (computed on the CPU), and
-    the diagnostics of the decoder: per future step, per decoder, on decision samples and the rest, per
-    scenario kind. `samples`, when given, receives the per-sample values (for paired comparisons)."""
-    device = next(model.parameters()).device
-    model.eval()
-    grid, K = model.grid, model.steps
-    names = target_names(K)
-    k0 = names.index("objects_k1")
-    rows: dict[str, list[torch.Tensor]] = {}
-
-    def add(name: str, v: torch.Tensor) -> None:
-        rows.setdefault(name, []).append(v.detach().float().reshape(len(v), -1).squeeze(1))
-
-    for batch in loader:
-        with _autocast(device, precision):
-            out = model(_prepare(batch, channels_last, device), _speed(batch, device))
-        out = _float(out, torch.device("cpu"))
-        t = losses.targets(batch, grid, K, weights.waypoint_sigma)
-        _, terms = losses.total(out, t, weights)
-        for k, v in terms.items():
-            add(f"loss_{k}", v.expand(len(batch["inputs"])))
-        gt = batch["ego_future"][..., :2].float()
-        cv = metrics.constant_velocity(batch["ego_past"].float(), K, dt)
-        add("ade", metrics.ade(out.waypoints, gt))
-        add("fde", metrics.fde(out.waypoints, gt))
-        add("cv_ade", metrics.ade(cv, gt))
-        add("cv_fde", metrics.fde(cv, gt))
-        add("_ade_k", (out.waypoints - gt).norm(dim=-1))  # (N, K)
-        add("_cv_ade_k", (cv - gt).norm(dim=-1))
-        add("_top1_k", (out.waypoint_logits.flatten(2).argmax(-1) == t.cell).float())
-        add("ade_centre", metrics.ade(decode.argmax_centre(out.waypoint_logits, out.offset, grid), gt))
-        add("ade_true_cell", metrics.ade(decode.true_cell(out.offset, t.cell, grid), gt))
-        add("ade_soft", metrics.ade(out.soft_waypoints, gt))
-        add("speed_error_mps", metrics.implied_speed_error(out.waypoints, gt, dt))
-        add("_decision", metrics.decision(gt, cv, DECISION_M))
-        tg = batch["targets"].float() / 255.0
-        masks = metrics.box_masks(out.waypoints, out.headings, EGO_LENGTH_M, EGO_WIDTH_M, grid.size_px, grid.m_per_px,
-                                  grid.ego_ahead_frac)
-        col, rate = metrics.collision(masks, tg[:, k0 : k0 + K], grid.m_per_px)
-        add("collision_m2", col)
-        add("collision_rate", rate)
-        add("offroad_rate", metrics.offroad(masks, tg[:, names.index("drivable")]))
-        add("_kind", batch["kind"])
-        add("_nonroad", batch["cause_kinds"][:, 1:].any(1))  # some cause other than the road ahead
-        for name, alpha in (("", out.attention), ("object_", out.object_attention)):
-            if alpha is None:
-                continue
-            s, s_norm = metrics.entropy(alpha)
-            add(f"{name}entropy", s)
-            add(f"{name}entropy_norm", s_norm)
-            for k, v in metrics.cause_scores(alpha, t.cause).items():
-                add(f"{name}{k}", v)
-    cat = {k: torch.cat(v) for k, v in rows.items()}
-    if samples is not None:
-        samples.update({k.lstrip("_"): v.numpy() for k, v in cat.items() if not k.startswith("loss_")})
-    kind, decision, nonroad = cat.pop("_kind").long(), cat.pop("_decision").bool(), cat.pop("_nonroad").bool()
-    out_metrics = {}
-    out_metrics["top1"] = _finite_mean(cat["_top1_k"])
-    for name in ("ade", "cv_ade", "top1"):  # per future step k: `ade_k3`
-        for i, per_k in enumerate(cat.pop(f"_{name}_k").T, 1):
-            out_metrics[f"{name}_k{i}"] = _finite_mean(per_k)
-    for k, v in cat.items():
-        out_metrics[k] = _finite_mean(v)
-        if "cause_" in k:  # the causal-attention scores per scenario kind too: `cause_lift.traffic_light`
-            for i, name in enumerate(KINDS):
-                if (kind == i).any():
-                    out_metrics[f"{k}.{name}"] = _finite_mean(v[kind == i])
-            if nonroad.any():  # the headline: causes that are not the road itself
-                out_metrics[f"{k}.nonroad"] = _finite_mean(v[nonroad])
-    # ADE against constant velocity where the expert decides something (brakes, nudges, turns) and on the rest
-    subsets = {"": torch.ones_like(decision), "decision_": decision, "rest_": ~decision}
-    subsets.update({f"{name}.": kind == i for i, name in enumerate(KINDS)})
-    for prefix, m in subsets.items():
-        if not m.any():
-            continue
-        key = (lambda x: f"{x}.{prefix[:-1]}") if prefix.endswith(".") else (lambda x: f"{prefix}{x}")
-        a, c = _finite_mean(cat["ade"][m]), _finite_mean(cat["cv_ade"][m])
-        out_metrics.update({key("ade"): a, key("cv_ade"): c, key("ade_ratio"): a / c if c > RATIO_FLOOR_M else float("nan")})
-    out_metrics["decision_share"] = float(decision.float().mean())
-    return out_metrics
-
-
-def _speed(batch: dict[str, torch.Tensor], device: torch.device | None = None) -> torch.Tensor:
-    """The ego's current speed (m/s), for models that take it (model.ego_speed)."""
-    v = batch["ego_past"][:, -1, 3].float()
-    return v if device is None else v.to(device, non_blocking=True)
-
-
-def _finite_mean(v: torch.Tensor) -> float:
-    finite = v[torch.isfinite(v)]
-    return float(finite.mean()) if len(finite) else float("nan")
-
-
-class Batches:
-    """Shuffled batches, epoch after epoch, with a position that can be saved and restored exactly: the
-    generator's state at the epoch's start, the epoch and the batch within it."""
-
-    def __init__(self, ds, batch_size: int, gen: torch.Generator) -> None:
-        self.ds, self.batch_size, self.gen = ds, batch_size, gen
-        self.epoch, self.pos, self.start = 0, 0, gen.get_state()
-        self._perm: torch.Tensor | None = None
-
-    def state(self) -> dict:
-        return {"epoch": self.epoch, "pos": self.pos, "gen": self.start}
-
-    def restore(self, state: dict) -> None:
-        self.epoch, self.pos, self.start, self._perm = state["epoch"], state["pos"], state["gen"], None
-
-    def __next__(self) -> dict[str, torch.Tensor]:
-        n = len(self.ds)
-        per_epoch = n // self.batch_size if n >= self.batch_size else 1  # drop the last partial batch
-        if self.pos >= per_epoch:
-            self.epoch, self.pos, self._perm = self.epoch + 1, 0, None
-            self.start = self.gen.get_state()
-        if self._perm is None:
-            self.gen.set_state(self.start)
-            if hasattr(self.ds, "set_epoch"):
-                self.ds.set_epoch(self.epoch)
-            self._perm = torch.randperm(n, generator=self.gen)
-        idx = self._perm[self.pos * self.batch_size : (self.pos + 1) * self.batch_size]
-        self.pos += 1
-        return torch.utils.data.default_collate([self.ds[int(i)] for i in idx])
-
-
-def _shard(batch: dict[str, torch.Tensor], rank: int, world: int) -> dict[str, torch.Tensor]:
-    """This process's contiguous share of the global batch (DDP then averages the gradients)."""
-    if world == 1:
-        return batch
-    n = len(batch["inputs"]) // world
-    return {k: v[rank * n : (rank + 1) * n] for k, v in batch.items()}
 
 
 def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: OptimConfig, weights: LossWeights,
@@ -377,7 +220,7 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     batches = Batches(train_ds, cfg.batch_size, gen)
     first = 1
     if snapshot is not None and Path(snapshot).exists():
-        first = _load_snapshot(Path(snapshot), model, opt, sched, batches) + 1
+        first = load_snapshot(Path(snapshot), model, opt, sched, batches) + 1
     wrapped = model
     if dist:
         wrapped = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
@@ -389,7 +232,7 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     first_loss, above = None, 0
     for step in range(first, cfg.steps + 1):
         t0 = time.perf_counter()
-        batch = _shard(next(batches), rank, world)
+        batch = shard(next(batches), rank, world)
         t1 = time.perf_counter()
         values = train_step(wrapped, batch, opt, weights, step, optim.grad_clip, cfg.channels_last, cfg.precision)
         sched.step()
@@ -405,7 +248,7 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
             if step % cfg.eval_every == 0 or step == cfg.steps:
                 tracker.log_metrics({f"val/{k}": v for k, v in evaluate_on(val_ds).items()}, step)
             if snapshot is not None and cfg.snapshot_every and step % cfg.snapshot_every == 0 and step < cfg.steps:
-                _save_snapshot(Path(snapshot), step, model, opt, sched, batches)
+                save_snapshot(Path(snapshot), step, model, opt, sched, batches)
     steps_run = cfg.steps - first + 1
     timing = {"time/train_s": train_s, "time/loader_wait_frac": wait_s / train_s if train_s else 0.0,
               "train/samples_per_s": steps_run * cfg.batch_size / train_s if train_s else 0.0}
@@ -420,36 +263,3 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     return final
 
 
-def _save_snapshot(path: Path, step: int, model, opt, sched, batches: Batches) -> None:
-    state = {"step": step, "model": model.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(),
-             "batches": batches.state(), "torch_rng": torch.get_rng_state()}
-    _save(state, path)
-
-
-def _load_snapshot(path: Path, model, opt, sched, batches: Batches) -> int:
-    try:
-        state = torch.load(path, map_location=next(model.parameters()).device, weights_only=True)
-    except Exception as err:
-        raise OSError(f"the training snapshot {path} is unreadable ({err.__class__.__name__}); delete it to start "
-                      "this job over") from None
-    model.load_state_dict(state["model"])
-    opt.load_state_dict(state["opt"])
-    sched.load_state_dict(state["sched"])
-    batches.restore({**state["batches"], "gen": state["batches"]["gen"].cpu()})
-    torch.set_rng_state(state["torch_rng"].cpu())
-    return int(state["step"])
-
-
-def save_checkpoint(model: torch.nn.Module, path: Path) -> None:
-    _save({k: v.contiguous() for k, v in model.state_dict().items()}, Path(path))
-
-
-def _save(obj, path: Path) -> None:
-    """torch.save, whole or not at all (torch's own file writer fails with an opaque RuntimeError on a full disk)."""
-    buf = io.BytesIO()
-    torch.save(obj, buf)
-    atomic_write(path, buf.getbuffer())
-
-
-def load_checkpoint(model: torch.nn.Module, path: Path) -> None:
-    model.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))

@@ -113,7 +113,7 @@ def file_size_limit():
 
 def test_a_full_disk_while_writing_a_checkpoint_keeps_the_previous_one(tmp_path, file_size_limit):
     from ablate.config import model_config
-    from ablate.engine import load_checkpoint, save_checkpoint
+    from ablate.checkpoint import load_checkpoint, save_checkpoint
     from ablate.models import build_model
     from ablate.raster import RasterConfig
     from ablate.world import WorldConfig

@@ -1,0 +1,134 @@
+"""Evaluation over a split: every metric, the constant-velocity baseline's, and the decoder's diagnostics; and
+the helpers the training step shares with it (the input's layout, the ego's speed, autocast, fp32 outputs)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import torch
+
+from ablate import losses, metrics
+from ablate.losses import LossWeights
+from ablate.models import decode
+from ablate.models.driver import Driver, DriverOutput
+from ablate.raster.channels import target_names
+from ablate.world import KINDS
+from ablate.world.scenarios import EGO_LENGTH_M, EGO_WIDTH_M
+
+
+def prepare(batch: dict[str, torch.Tensor], channels_last: bool, device: torch.device | None = None) -> torch.Tensor:
+    x = batch["inputs"] if device is None else batch["inputs"].to(device, non_blocking=True)
+    return x.contiguous(memory_format=torch.channels_last) if channels_last else x
+
+
+def speed(batch: dict[str, torch.Tensor], device: torch.device | None = None) -> torch.Tensor:
+    """The ego's current speed (m/s), for models that take it (model.ego_speed)."""
+    v = batch["ego_past"][:, -1, 3].float()
+    return v if device is None else v.to(device, non_blocking=True)
+
+
+def autocast(device: torch.device, precision: str):
+    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
+
+
+def to_float(out: DriverOutput, device: torch.device | None = None) -> DriverOutput:
+    """Autocast's bf16 outputs back to fp32 (losses and metrics in full precision), optionally moved."""
+    moved = {f.name: (v.float() if v.is_floating_point() else v).to(device or v.device) if isinstance(v, torch.Tensor) else v
+             for f in dataclasses.fields(out) for v in [getattr(out, f.name)]}
+    return DriverOutput(**moved)
+
+
+def _finite_mean(v: torch.Tensor) -> float:
+    finite = v[torch.isfinite(v)]
+    return float(finite.mean()) if len(finite) else float("nan")
+
+
+DECISION_M = 1.0  # a sample is a decision when the expert's plan departs from constant velocity by more than this
+RATIO_FLOOR_M = 0.01  # ADE / CV is not given (NaN) where CV's ADE is below this: a standing ego, CV exact
+
+
+@torch.no_grad()
+def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_last: bool = False,
+             precision: str = "32", samples: dict[str, np.ndarray] | None = None) -> dict[str, float]:
+    """Every metric over a split: the model's and the constant-velocity baseline's ADE/FDE, collision,
+    off-road, attention entropy and the causal-attention scores, the loss terms (computed on the CPU), and
+    the diagnostics of the decoder: per future step, per decoder, on decision samples and the rest, per
+    scenario kind. `samples`, when given, receives the per-sample values (for paired comparisons)."""
+    device = next(model.parameters()).device
+    model.eval()
+    grid, K = model.grid, model.steps
+    names = target_names(K)
+    k0 = names.index("objects_k1")
+    rows: dict[str, list[torch.Tensor]] = {}
+
+    def add(name: str, v: torch.Tensor) -> None:
+        rows.setdefault(name, []).append(v.detach().float().reshape(len(v), -1).squeeze(1))
+
+    for batch in loader:
+        with autocast(device, precision):
+            out = model(prepare(batch, channels_last, device), speed(batch, device))
+        out = to_float(out, torch.device("cpu"))
+        t = losses.targets(batch, grid, K, weights.waypoint_sigma)
+        _, terms = losses.total(out, t, weights)
+        for k, v in terms.items():
+            add(f"loss_{k}", v.expand(len(batch["inputs"])))
+        gt = batch["ego_future"][..., :2].float()
+        cv = metrics.constant_velocity(batch["ego_past"].float(), K, dt)
+        add("ade", metrics.ade(out.waypoints, gt))
+        add("fde", metrics.fde(out.waypoints, gt))
+        add("cv_ade", metrics.ade(cv, gt))
+        add("cv_fde", metrics.fde(cv, gt))
+        add("_ade_k", (out.waypoints - gt).norm(dim=-1))  # (N, K)
+        add("_cv_ade_k", (cv - gt).norm(dim=-1))
+        add("_top1_k", (out.waypoint_logits.flatten(2).argmax(-1) == t.cell).float())
+        add("ade_centre", metrics.ade(decode.argmax_centre(out.waypoint_logits, out.offset, grid), gt))
+        add("ade_true_cell", metrics.ade(decode.true_cell(out.offset, t.cell, grid), gt))
+        add("ade_soft", metrics.ade(out.soft_waypoints, gt))
+        add("speed_error_mps", metrics.implied_speed_error(out.waypoints, gt, dt))
+        add("_decision", metrics.decision(gt, cv, DECISION_M))
+        tg = batch["targets"].float() / 255.0
+        masks = metrics.box_masks(out.waypoints, out.headings, EGO_LENGTH_M, EGO_WIDTH_M, grid.size_px, grid.m_per_px,
+                                  grid.ego_ahead_frac)
+        col, rate = metrics.collision(masks, tg[:, k0 : k0 + K], grid.m_per_px)
+        add("collision_m2", col)
+        add("collision_rate", rate)
+        add("offroad_rate", metrics.offroad(masks, tg[:, names.index("drivable")]))
+        add("_kind", batch["kind"])
+        add("_nonroad", batch["cause_kinds"][:, 1:].any(1))  # some cause other than the road ahead
+        for name, alpha in (("", out.attention), ("object_", out.object_attention)):
+            if alpha is None:
+                continue
+            s, s_norm = metrics.entropy(alpha)
+            add(f"{name}entropy", s)
+            add(f"{name}entropy_norm", s_norm)
+            for k, v in metrics.cause_scores(alpha, t.cause).items():
+                add(f"{name}{k}", v)
+    cat = {k: torch.cat(v) for k, v in rows.items()}
+    if samples is not None:
+        samples.update({k.lstrip("_"): v.numpy() for k, v in cat.items() if not k.startswith("loss_")})
+    kind, decision, nonroad = cat.pop("_kind").long(), cat.pop("_decision").bool(), cat.pop("_nonroad").bool()
+    out_metrics = {}
+    out_metrics["top1"] = _finite_mean(cat["_top1_k"])
+    for name in ("ade", "cv_ade", "top1"):  # per future step k: `ade_k3`
+        for i, per_k in enumerate(cat.pop(f"_{name}_k").T, 1):
+            out_metrics[f"{name}_k{i}"] = _finite_mean(per_k)
+    for k, v in cat.items():
+        out_metrics[k] = _finite_mean(v)
+        if "cause_" in k:  # the causal-attention scores per scenario kind too: `cause_lift.traffic_light`
+            for i, name in enumerate(KINDS):
+                if (kind == i).any():
+                    out_metrics[f"{k}.{name}"] = _finite_mean(v[kind == i])
+            if nonroad.any():  # the headline: causes that are not the road itself
+                out_metrics[f"{k}.nonroad"] = _finite_mean(v[nonroad])
+    # ADE against constant velocity where the expert decides something (brakes, nudges, turns) and on the rest
+    subsets = {"": torch.ones_like(decision), "decision_": decision, "rest_": ~decision}
+    subsets.update({f"{name}.": kind == i for i, name in enumerate(KINDS)})
+    for prefix, m in subsets.items():
+        if not m.any():
+            continue
+        key = (lambda x: f"{x}.{prefix[:-1]}") if prefix.endswith(".") else (lambda x: f"{prefix}{x}")
+        a, c = _finite_mean(cat["ade"][m]), _finite_mean(cat["cv_ade"][m])
+        out_metrics.update({key("ade"): a, key("cv_ade"): c, key("ade_ratio"): a / c if c > RATIO_FLOOR_M else float("nan")})
+    out_metrics["decision_share"] = float(decision.float().mean())
+    return out_metrics
