@@ -4,19 +4,26 @@ Every vehicle runs the same driver model (the Intelligent Driver Model of Treibe
 with one IDM term per obstacle and the minimum taken). The ego's expert adds lateral control
 (route following, nudges around parked cars, recovery from a perturbed pose), yielding at
 unprotected turns, and records which term bound its plan at every step: the causes.
+
+The vehicle model and IDM are in `vehicle.py`, the ego's lateral control in `lateral.py`; this module holds the
+scene's run: set-up (who may meet whom, where turns conflict), the constraint terms that produce the causes
+(leaders, stop lines, crosswalks, yields), the decision, and the step.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from ablate.world.config import ExpertConfig, WorldConfig
+from ablate.world.config import WorldConfig
 from ablate.world.geometry import Path, box_corners
-from ablate.world.map import LIGHT_STATES, RoadMap, StopLine
+from ablate.world.lateral import Lateral, plan_nudges
+from ablate.world.map import LIGHT_STATES
 from ablate.world.spec import AgentSpec, ScenarioSpec
+from ablate.world.vehicle import Extent, Term, Vehicle, idm, time_to_cover
 
 MATERIAL_MPS2 = 0.3  # a constraint is a cause when it lowers the free-road acceleration by this much
 
@@ -36,108 +43,19 @@ class SimResult:
     ego_s: np.ndarray  # (T,) arc length of the ego on its route
 
 
-def _idm(cfg: ExpertConfig, v: float, v0: float, gap: float, v_lead: float, s0: float) -> float:
-    s_star = s0 + max(0.0, v * cfg.headway_s + v * (v - v_lead) / (2 * math.sqrt(cfg.accel_max_mps2 * cfg.decel_comfort_mps2)))
-    return cfg.accel_max_mps2 * (1 - (v / v0) ** 4 - (s_star / max(gap, 0.05)) ** 2)
+class Conflict(NamedTuple):
+    """Where the ego's turning path crosses another vehicle's path: an arc-length interval on each."""
 
-
-def _smoothstep(x: np.ndarray) -> np.ndarray:
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * x * (10 - 15 * x + 6 * x * x)
-
-
-class Vehicle:
-    """Runtime of one lane-following vehicle."""
-
-    def __init__(self, spec: AgentSpec, m: RoadMap, cfg: ExpertConfig) -> None:
-        self.spec, self.cfg = spec, cfg
-        self.path = m.route_path(spec.route)
-        self.L, self.W = spec.length_m, spec.width_m
-        lengths = [m.lanes[i].path.length for i in spec.route]
-        starts = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
-        self.lane_of = lambda s: spec.route[int(np.searchsorted(starts, s, side="right") - 1)]
-        self.lane_start = {lid: float(st) for lid, st in zip(spec.route, starts)}
-        self.static: dict[int, tuple[float, float, float, float]] = {}  # parked: s and d extent on the path
-        self.lane_ids = set(spec.route)
-        # desired-speed envelope: lane limit x factor, curve speed, reachable with comfortable braking
-        lane_idx = np.clip(np.searchsorted(starts, self.path.s, side="right") - 1, 0, len(lengths) - 1)
-        limit = np.array([m.lanes[i].speed_limit_mps for i in spec.route])[lane_idx] * spec.speed_factor
-        kappa = np.convolve(np.abs(self.path.curvature), np.ones(7) / 7, mode="same")
-        v_lim = np.minimum(limit, np.sqrt(cfg.lateral_accel_max_mps2 / np.maximum(kappa, 1e-6)))
-        v_lim[-1] = 0.0  # the road ends: stop there
-        b = cfg.decel_comfort_mps2
-        q = np.minimum.accumulate((v_lim**2 + 2 * b * self.path.s)[::-1])[::-1] - 2 * b * self.path.s
-        self.v_env = np.sqrt(np.maximum(q, 0.0))
-        self.stops: list[tuple[float, StopLine]] = []
-        for line in m.stop_lines:
-            if line.lane_id in self.lane_ids:
-                k = spec.route.index(line.lane_id)
-                self.stops.append((float(starts[k] + line.s_m), line))
-        self.crosswalks: list[tuple[float, float, int]] = []
-        for cw in m.crosswalks:
-            if self.lane_ids & set(cw.lane_ids):
-                s_c, d_c = self.path.project(cw.polygon)
-                if np.abs(d_c).min() < 15.0:
-                    self.crosswalks.append((float(s_c.min()), float(s_c.max()), cw.id))
-        self.s, self.v, self.a = spec.s0_m, spec.v0_mps, 0.0
-        self.d = 0.0
-        self.stop_wait: dict[int, float] = {}
-        self.done_signs: set[int] = set()
-        self.go_on_yellow: set[int] = set()
-        self.candidates: list[int] = []  # indices into the agent list that may block this vehicle
-
-    @property
-    def front(self) -> float:
-        return self.s + self.L / 2
-
-    def desired_speed(self) -> float:
-        return max(self.path.at(self.v_env, self.s), 0.1)
-
-    def stop_line_terms(self, t: float, lights, v0: float) -> list[tuple[float, str, int]]:
-        cfg, out = self.cfg, []
-        for s_line, line in self.stops:
-            g = s_line - self.front
-            if g < -0.5 or g > 90.0:
-                continue
-            if line.light_id is not None:
-                state = lights[line.light_id].state(t)
-                if state == "green" or line.id in self.go_on_yellow:
-                    continue
-                if state == "yellow" and self.v**2 / (2 * max(g, 0.1)) > cfg.decel_comfort_mps2:
-                    self.go_on_yellow.add(line.id)  # cannot stop comfortably: clear the junction
-                    continue
-                if g < -0.05:
-                    continue
-                out.append((_idm(cfg, self.v, v0, g, 0.0, cfg.stop_line_gap_m), "traffic_light", line.light_id))
-            elif line.stop_sign and line.id not in self.done_signs:
-                if self.v < 0.1 and g < 4.0:
-                    self.stop_wait[line.id] = self.stop_wait.get(line.id, 0.0) + 1.0  # steps at rest before the line
-                out.append((_idm(cfg, self.v, v0, g, 0.0, cfg.stop_line_gap_m), "stop_sign", line.id))
-        return out
-
-    def crosswalk_state(self, s_in: float, s_out: float) -> str:
-        """'passed', 'committed' (on it, or cannot stop comfortably before it) or 'free'."""
-        if self.s - self.L / 2 > s_out:
-            return "passed"
-        g = s_in - self.front
-        if g < 0.5 or self.v**2 / (2 * self.cfg.decel_comfort_mps2) > g - 1.0:
-            return "committed"
-        return "free"
-
-
-def _time_to_cover(dist: float, v: float, a: float, v_cap: float) -> float:
-    if dist <= 0:
-        return 0.0
-    v_cap = max(v_cap, 0.5)
-    v = min(v, v_cap)
-    t_acc = (v_cap - v) / a
-    d_acc = (v + v_cap) / 2 * t_acc
-    if d_acc >= dist:
-        return (-v + math.sqrt(v * v + 2 * a * dist)) / a
-    return t_acc + (dist - d_acc) / v_cap
+    agent: int  # index into the agent list
+    ego_in: float
+    ego_out: float
+    other_in: float
+    other_out: float
 
 
 class Sim:
+    """One scene's run: every agent's state, stepped by `_tick`; the ego's decision records its causes."""
+
     def __init__(self, spec: ScenarioSpec, cfg: WorldConfig, t_end: float) -> None:
         self.spec, self.cfg, self.ecfg = spec, cfg, cfg.expert
         self.m = spec.map
@@ -158,10 +76,9 @@ class Sim:
             k: "wait" for k, a in enumerate(self.agents) if a.type == "pedestrian" and a.crosswalk is not None
         }
         self._find_candidates()
-        self._plan_nudges()
+        self.nudges = plan_nudges(self.ego, self.agents, self.m, self.ecfg)
         self._find_yield_conflicts()
-        self.psi = 0.0  # ego heading error w.r.t. its route, radians
-        self.kappa_cmd = 0.0
+        self.lateral = Lateral(self.nudges, self.ecfg)  # the ego's offset, heading error and curvature command
 
     # ---- set-up ------------------------------------------------------------------------
     def _lane_conflict(self, a: int, b: int) -> bool:
@@ -190,54 +107,14 @@ class Sim:
                     s_c, d_c = vi.path.project(box_corners(*aj.pose, aj.length_m, aj.width_m))
                     if np.abs(d_c).min() < vi.W / 2 + 2.0 and 0.0 < s_c.min() < vi.path.length - 1.0:
                         vi.candidates.append(j)
-                        vi.static[j] = (float(s_c.min()), float(s_c.max()), float(d_c.min()), float(d_c.max()))
+                        vi.static[j] = Extent(float(s_c.min()), float(s_c.max()), float(d_c.min()), float(d_c.max()))
                 elif aj.crosswalk is not None and any(c == aj.crosswalk for _, _, c in vi.crosswalks):
                     vi.candidates.append(j)
-
-    def _plan_nudges(self) -> None:
-        """Lateral offset profile d_ref(s) of the ego around parked cars it has room to pass."""
-        ego, e = self.ego, self.ecfg
-        lane_w = self.m.lanes[ego.spec.route[0]].width_m
-        allowed = lane_w / 2 + max(0.0, lane_w / 2 - 1.05 - 0.3) - ego.W / 2  # keeps clear of oncoming cars
-        self.bumps: list[tuple[float, float, float, float, int, float]] = []  # ramp start, plateau, ramp end, id, offset
-        for j in ego.candidates:
-            a = self.agents[j]
-            if a.type != "parked":
-                continue
-            c = box_corners(*a.pose, a.length_m, a.width_m)
-            s_c, d_c = ego.path.project(c)
-            if d_c.max() < -(ego.W / 2 + e.nudge_clearance_m) or d_c.min() > 0:
-                continue
-            need = d_c.max() + e.nudge_clearance_m + ego.W / 2
-            if need > allowed:
-                continue  # no room: it stays an obstacle and the expert stops behind it
-            ramp = max(12.0, 1.5 * ego.spec.v0_mps)
-            lo, hi = s_c.min() - ego.L / 2 - 1.0, s_c.max() + ego.L / 2 + 1.0
-            self.bumps.append((lo - ramp, lo, hi, hi + ramp, a.id, need))
-        self.nudged = {b[4] for b in self.bumps}
-
-    def d_ref(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Reference lateral offset and its first two derivatives w.r.t. arc length."""
-        s = np.asarray(s, dtype=np.float64)
-        out = np.zeros((3,) + s.shape)
-        if not self.bumps:
-            return out[0], out[1], out[2]
-        for r0, lo, hi, r1, _, need in self.bumps:
-            up, down = (s - r0) / (lo - r0), (r1 - s) / (r1 - hi)
-            prof = np.minimum(_smoothstep(up), _smoothstep(down)) * need
-            h = 1e-2
-            p1 = np.minimum(_smoothstep(up + h / (lo - r0)), _smoothstep(down - h / (r1 - hi))) * need
-            p_1 = np.minimum(_smoothstep(up - h / (lo - r0)), _smoothstep(down + h / (r1 - hi))) * need
-            take = prof > out[0]
-            out[0] = np.where(take, prof, out[0])
-            out[1] = np.where(take, (p1 - p_1) / (2 * h), out[1])
-            out[2] = np.where(take, (p1 - 2 * prof + p_1) / h**2, out[2])
-        return out[0], out[1], out[2]
 
     def _find_yield_conflicts(self) -> None:
         """Where the ego's turning path crosses other vehicles' paths: intervals on both paths."""
         ego = self.ego
-        self.conflicts: list[tuple[int, float, float, float, float]] = []
+        self.conflicts: list[Conflict] = []
         turns = [lid for lid in ego.spec.route if self.m.lanes[lid].in_junction and
                  abs(self.m.lanes[lid].path.heading[-1] - self.m.lanes[lid].path.heading[0]) > 0.5]
         if not turns:
@@ -258,8 +135,8 @@ class Sim:
             if not near.any():
                 continue
             ie, ij = np.nonzero(near)
-            self.conflicts.append((j, float(ego.path.s[idx[ie.min()]]), float(ego.path.s[idx[ie.max()]]),
-                                   float(vj.path.s[2 * ij.min()]), float(vj.path.s[2 * ij.max()])))
+            self.conflicts.append(Conflict(j, float(ego.path.s[idx[ie.min()]]), float(ego.path.s[idx[ie.max()]]),
+                                           float(vj.path.s[2 * ij.min()]), float(vj.path.s[2 * ij.max()])))
 
     # ---- one step ----------------------------------------------------------------------
     def _poses(self, t: float) -> np.ndarray:
@@ -268,9 +145,9 @@ class Sim:
         for k, a in enumerate(self.agents):
             if k in self.vehicles:
                 v = self.vehicles[k]
-                d = self.ego_d if k == 0 else v.d
+                d = self.lateral.d if k == 0 else v.d
                 x, y, h = v.path.pose_at(v.s, d)
-                out[k] = (x, y, h + (self.psi if k == 0 else 0.0), v.v)
+                out[k] = (x, y, h + (self.lateral.psi if k == 0 else 0.0), v.v)
             elif a.type == "parked":
                 out[k] = (*a.pose, 0.0)
             else:
@@ -280,7 +157,7 @@ class Sim:
                 out[k] = (x, y, h, moving if s < a.path.length else 0.0)
         return out
 
-    def _leader_terms(self, i: int, poses: np.ndarray) -> list[tuple[float, str, int]]:
+    def _leader_terms(self, i: int, poses: np.ndarray) -> list[Term]:
         """One IDM term per object in this vehicle's corridor ahead (the ego's corridor follows d_ref)."""
         vi = self.vehicles[i]
         here = poses[i, :2]
@@ -297,12 +174,12 @@ class Sim:
             if vj is not None and vj.lane_of(vj.s) in vi.lane_start:
                 lane = vj.lane_of(vj.s)  # on a lane of this vehicle's route: arc lengths line up
                 s_on = vi.lane_start[lane] + vj.s - vj.lane_start[lane]
-                d_own = float(self.d_ref(s_on)[0]) if i == 0 else vi.d
+                d_own = float(self.nudges.d_ref(s_on)[0]) if i == 0 else vi.d
                 if s_on > vi.s and abs(vj.d - d_own) < half + vj.W / 2:
                     found.append((j, s_on - vj.L / 2 - vi.front))
             elif j in vi.static:
                 s_lo, s_hi, d_lo, d_hi = vi.static[j]
-                d_own = self.d_ref(np.array([s_lo, s_hi]))[0] if i == 0 else np.array([vi.d, vi.d])
+                d_own = self.nudges.d_ref(np.array([s_lo, s_hi]))[0] if i == 0 else np.array([vi.d, vi.d])
                 if s_hi > vi.front - 0.5 and (d_lo < d_own + half).all() and (d_hi > d_own - half).all():
                     found.append((j, s_lo - vi.front))
             else:
@@ -314,9 +191,9 @@ class Sim:
         heading = vi.path.at(vi.path.heading, vi.s)
         for j, gap in found:
             v_lead = max(0.0, poses[j, 3] * math.cos(poses[j, 2] - heading))
-            a = _idm(self.ecfg, vi.v, v0, gap, v_lead, self.ecfg.min_gap_m)
+            a = idm(self.ecfg, vi.v, v0, gap, v_lead, self.ecfg.min_gap_m)
             kind = {"vehicle": "vehicle", "parked": "parked_car", "pedestrian": "pedestrian"}[self.agents[j].type]
-            out.append((a, kind, self.agents[j].id))
+            out.append(Term(a, kind, self.agents[j].id))
         return out
 
     def _project_candidates(self, i: int, js: list[int], poses: np.ndarray) -> list[tuple[int, float]]:
@@ -332,11 +209,11 @@ class Sim:
                               [self.agents[j].length_m for j in js], [self.agents[j].width_m for j in js])
         s_p, d_p = window.project(corners.reshape(-1, 2))
         s_p, d_p = s_p.reshape(len(js), 4), d_p.reshape(len(js), 4)
-        d_own = self.d_ref(s_p)[0] if i == 0 else vi.d
+        d_own = self.nudges.d_ref(s_p)[0] if i == 0 else vi.d
         inside = (np.abs(d_p - d_own) < vi.W / 2 + 0.3) & (s_p > vi.front - 0.5)
         return [(j, float(s_p[k][inside[k]].min()) - vi.front) for k, j in enumerate(js) if inside[k].any()]
 
-    def _crosswalk_terms(self, i: int, t: float, v0: float) -> list[tuple[float, str, int]]:
+    def _crosswalk_terms(self, i: int, t: float, v0: float) -> list[Term]:
         vi, out = self.vehicles[i], []
         for s_in, s_out, cw in vi.crosswalks:
             if vi.crosswalk_state(s_in, s_out) != "free":
@@ -347,11 +224,11 @@ class Sim:
                     continue
                 entering = st == "wait" and a.want_cross_at_s is not None and t >= a.want_cross_at_s
                 if st == "cross" or entering:
-                    acc = _idm(self.ecfg, vi.v, v0, s_in - vi.front, 0.0, self.ecfg.stop_line_gap_m)
-                    out.append((acc, "pedestrian", a.id))
+                    acc = idm(self.ecfg, vi.v, v0, s_in - vi.front, 0.0, self.ecfg.stop_line_gap_m)
+                    out.append(Term(acc, "pedestrian", a.id))
         return out
 
-    def _yield_terms(self, poses: np.ndarray, v0: float) -> list[tuple[float, str, int]]:
+    def _yield_terms(self, poses: np.ndarray, v0: float) -> list[Term]:
         ego, out = self.ego, []
         for j, e_in, e_out, o_in, o_out in self.conflicts:
             if ego.front > e_in - 0.5:
@@ -361,10 +238,10 @@ class Sim:
                 continue
             t_arr = max(0.0, o_in - vj.front) / max(vj.v, vj.desired_speed(), 0.5)
             v_cap = ego.path.at(ego.v_env, e_in)
-            t_clear = _time_to_cover(e_out - (ego.s - ego.L / 2), ego.v, 1.0, v_cap)
+            t_clear = time_to_cover(e_out - (ego.s - ego.L / 2), ego.v, 1.0, v_cap)
             if t_arr < t_clear + self.ecfg.yield_margin_s:
-                a = _idm(self.ecfg, ego.v, v0, e_in - ego.front, 0.0, self.ecfg.stop_line_gap_m)
-                out.append((a, "oncoming_vehicle", self.agents[j].id))
+                a = idm(self.ecfg, ego.v, v0, e_in - ego.front, 0.0, self.ecfg.stop_line_gap_m)
+                out.append(Term(a, "oncoming_vehicle", self.agents[j].id))
         return out
 
     def _decide(self, i: int, t: float, poses: np.ndarray) -> tuple[float, list[tuple[str, int]]]:
@@ -378,7 +255,7 @@ class Sim:
         for line_id, waited in list(vi.stop_wait.items()):
             if waited * self.dt >= e.stop_sign_wait_s:
                 vi.done_signs.add(line_id)
-        a = min([a_free] + [x[0] for x in terms])
+        a = min([a_free] + [x.accel for x in terms])
         if vi.spec.brake_at_s is not None and t >= vi.spec.brake_at_s:
             a = min(a, -vi.spec.brake_decel_mps2)
         step = e.jerk_max_mps3 * self.dt
@@ -400,30 +277,15 @@ class Sim:
         vi.v = v_new
         return dist
 
-    def _steer(self, dist: float) -> None:
-        """Ego lateral control in Frenet coordinates: feed-forward of the route and d_ref, plus PD."""
-        ego, e = self.ego, self.ecfg
-        kp = ego.path.at(ego.path.curvature, ego.s)
-        d_r, d_r1, d_r2 = (float(x) for x in self.d_ref(ego.s))
-        k1, k2 = 0.04, 0.32  # natural frequency 0.2 / m, damping 0.8
-        cmd = kp + d_r2 + k1 * (d_r - self.ego_d) + k2 * (math.atan(d_r1) - self.psi)
-        cmd = float(np.clip(cmd, -e.curvature_max_1pm, e.curvature_max_1pm))
-        rate = e.curvature_rate_max_1pms * self.dt
-        self.kappa_cmd = float(np.clip(cmd, self.kappa_cmd - rate, self.kappa_cmd + rate))
-        denom = max(1 - kp * self.ego_d, 0.2)
-        ego.s += dist * math.cos(self.psi) / denom
-        self.ego_d += dist * math.sin(self.psi)
-        self.psi += dist * (self.kappa_cmd - kp * math.cos(self.psi) / denom)
-
     def run(self, past: "Sim | None" = None) -> SimResult:
         """Simulate every step. With `past` (a fresh Sim of the original spec), the steps up to t = 0 copy
         that run's state for every agent both share: a counterfactual keeps the history as it happened and
         differs from t = 0 on, when the expert re-plans."""
         T, n = len(self.times), len(self.agents)
         tracks = np.zeros((n, T, 4))
-        self.ego_d = float(self.d_ref(self.ego.s)[0])
+        self.lateral.d = float(self.nudges.d_ref(self.ego.s)[0])
         if past is not None:
-            past.ego_d = float(past.d_ref(past.ego.s)[0])
+            past.lateral.d = float(past.nudges.d_ref(past.ego.s)[0])
         lights = list(self.m.lights.values())
         light_states = np.zeros((len(lights), T), dtype=np.int8)
         binding: list[list[tuple[str, int]]] = []
@@ -447,19 +309,19 @@ class Sim:
     def _tick(self, step: int, t: float) -> tuple[np.ndarray, float, list[tuple[str, int]]]:
         """One step: the poses and ego arc length at `step`, what bound the ego; then everyone moves."""
         if step == self.now and self.spec.perturb != (0.0, 0.0):
-            self.ego_d += self.spec.perturb[0]
-            self.psi += self.spec.perturb[1]
+            self.lateral.d += self.spec.perturb[0]
+            self.lateral.psi += self.spec.perturb[1]
         poses = self._poses(t)
         ego_s = self.ego.s
         self._update_pedestrians(t)
         decisions = {i: self._decide(i, t, poses) for i in self.vehicles}
         bound = list(decisions[0][1])
         lo, hi = self.ego.s - 1.0, self.ego.s + self.ego.v * self.dt + 1.0
-        bound += [("parked_car", b[4]) for b in self.bumps if b[0] < hi and b[3] > lo]
+        bound += [("parked_car", i) for i in self.nudges.near(lo, hi)]
         for i, (a, _) in decisions.items():
             dist = self._advance(self.vehicles[i], a)
             if i == 0:
-                self._steer(dist)
+                self.lateral.steer(self.ego, dist, self.dt)
             else:
                 self.vehicles[i].s += dist
         return poses, ego_s, bound
@@ -476,7 +338,7 @@ class Sim:
             self.ped_s[k] = src.ped_s[j]
             if k in self.ped_crossing:
                 self.ped_crossing[k] = src.ped_crossing[j]
-        self.ego_d, self.psi, self.kappa_cmd = src.ego_d, src.psi, src.kappa_cmd
+        self.lateral.d, self.lateral.psi, self.lateral.kappa_cmd = src.lateral.d, src.lateral.psi, src.lateral.kappa_cmd
 
     def _update_pedestrians(self, t: float) -> None:
         for k in self.ped_s:
