@@ -1,8 +1,13 @@
-"""The report's formatting and its parts, on hand-made cells: no spread for one seed, diagnostics, per kind, the page."""
+"""The report's formatting and its parts, on hand-made cells: no spread for one seed, diagnostics, per kind, the page,
+the CSV (intervals, Δ against A, best), ties and LaTeX."""
+
+import math
+
+import pytest
 
 from ablate.sweep.html import markdown_html
-from ablate.sweep.report import markdown
-from ablate.sweep.table import METRICS, Cell, Report, by_kind, diagnostics, t95
+from ablate.sweep.report import markdown, to_csv, to_latex
+from ablate.sweep.table import METRICS, Cell, Report, best, by_kind, diagnostics, t95
 
 
 def report():
@@ -36,3 +41,44 @@ def test_t95_is_students():
 def test_the_page_renders_the_markdown_tables():
     page = markdown_html("intro **bold**\n\n| a | b |\n|---|---|\n| 1 | `x` |")
     assert "<b>bold</b>" in page and "<th>a</th>" in page and "<td><code>x</code></td>" in page and "---" not in page
+
+
+def three():
+    """A, B, C on ADE: A two seeds, B ties A's mean, C three seeds and the best; collision: all tie."""
+    def row(ade, col):
+        return {**{k: Cell([]) for k in METRICS}, "test.ade": Cell(ade), "test.collision_rate": Cell(col)}
+    return Report({"A": row([0.30, 0.34], [0.1]), "B": row([0.32, 0.32], [0.1]), "C": row([0.20, 0.22, 0.24], [0.1])}, [])
+
+
+def test_csv_has_every_cell_with_its_interval_delta_and_best():
+    import csv
+    import io
+
+    rows = {(r["variant"], r["metric"]): r for r in csv.DictReader(io.StringIO(to_csv(three())))}
+    assert set(rows) == {(v, k) for v in "ABC" for k in ("test.ade", "test.collision_rate")}  # empty columns left out
+    a, c = rows["A", "test.ade"], rows["C", "test.ade"]
+    assert a["n"] == "2" and float(a["mean"]) == pytest.approx(0.32) and float(a["std"]) == pytest.approx(0.02 * 2**0.5)
+    # the 95 % interval's half-width: t(0.975, n - 1) s / sqrt(n), here t(2) = 4.303 for three seeds
+    assert float(c["ci95"]) == pytest.approx(4.3027 * 0.02 / 3**0.5, rel=1e-4)
+    assert float(c["delta_vs_A"]) == pytest.approx(-0.10)
+    assert float(a["delta_vs_A"]) == 0.0 and float(rows["B", "test.ade"]["delta_vs_A"]) == pytest.approx(0.0)
+    assert (c["best"], a["best"], rows["B", "test.ade"]["best"]) == ("1", "0", "0")
+    assert {rows[v, "test.collision_rate"]["best"] for v in "ABC"} == {"0"}  # a column where all tie marks none
+    assert math.isnan(float(rows["A", "test.collision_rate"]["ci95"]))  # one seed: no interval
+
+
+def test_ties_share_the_best_and_delta_is_against_a():
+    rep = three()
+    rep.rows["B"]["test.ade"] = Cell([0.20, 0.22, 0.24])  # B now ties C for the best
+    assert best(rep, "test.ade") == {"B", "C"}
+    md = markdown(rep)
+    assert "| A | 2 | 0.320 ± 0.028 | 0.100 |" in md  # A has no Δ against itself
+    assert "**0.220 ± 0.020 (Δ -0.100)**" in md and "0.100 (Δ +0.000)" in md
+
+
+def test_latex_escapes_and_bolds_the_best():
+    tex = to_latex(three())
+    assert tex.startswith(r"\begin{tabular}{lcc}") and r"\toprule" in tex and tex.rstrip().endswith(r"\end{tabular}")
+    assert r"Model & ADE (m) & collision rate \\" in tex
+    assert r"C & \textbf{0.220 $\pm$ 0.020} & 0.100 \\" in tex and r"A & 0.320 $\pm$ 0.028 & 0.100 \\" in tex
+    assert "±" not in tex and "%" not in tex.replace(r"\%", "")
