@@ -35,9 +35,10 @@ system-deps:
 services: system-deps
 	bash scripts/services.sh
 
-# static checks first: lint (ruff) and no import cycle among ablate's modules
+# static checks first: lint (ruff), types (mypy, on the modules pyproject.toml lists) and no import cycle
 lint: env
 	$(BIN)/ruff check ablate tests benchmarks scripts
+	$(BIN)/mypy
 	$(BIN)/python scripts/import_cycles.py
 
 test: lint services

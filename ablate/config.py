@@ -6,6 +6,7 @@ import dataclasses
 import difflib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, cast
 
 import yaml
 from hydra import compose, initialize_config_dir
@@ -71,7 +72,8 @@ def _keys_at(path: str) -> list[str]:
         hints = {f.name: f for f in dataclasses.fields(node)} if dataclasses.is_dataclass(node) else {}
         if part not in hints:
             return []
-        default = hints[part].default_factory() if hints[part].default_factory is not dataclasses.MISSING else None
+        factory = hints[part].default_factory
+        default = factory() if factory is not dataclasses.MISSING else None
         node = type(default)
     return [f.name for f in dataclasses.fields(node)] if dataclasses.is_dataclass(node) else []
 
@@ -124,13 +126,21 @@ def _extra_keys(node: DictConfig, path: str = "") -> list[str]:
     out = []
     kind = OmegaConf.get_type(node)
     fields = {f.name for f in dataclasses.fields(kind)} if dataclasses.is_dataclass(kind) else None
-    for k in node.keys():
-        full = f"{path}.{k}" if path else str(k)
+    for k in map(str, node.keys()):
+        full = f"{path}.{k}" if path else k
         if fields is not None and k not in fields:
             out.append(full)
         elif isinstance(node._get_node(k), DictConfig):
             out += _extra_keys(node[k], full)
     return out
+
+
+def container(node: Any) -> dict[str, Any]:
+    """A config mapping as a plain, resolved dict (OmegaConf's own return type is every kind of container)."""
+    out = OmegaConf.to_container(node, resolve=True)
+    if not isinstance(out, dict):
+        raise ConfigError(f"expected a mapping of settings, got {type(out).__name__}: {out!r}"[:300])
+    return cast(dict[str, Any], out)
 
 
 def to_object(cfg: DictConfig) -> AppConfig:
@@ -141,7 +151,7 @@ def to_object(cfg: DictConfig) -> AppConfig:
         raise ConfigError(f"{extra[0]}: no such key; valid keys: {', '.join(_keys_at(parent))}")
     try:
         merged = OmegaConf.merge(OmegaConf.structured(AppConfig), cfg)
-        return OmegaConf.to_object(merged)  # runs every __post_init__
+        return cast(AppConfig, OmegaConf.to_object(merged))  # runs every __post_init__
     except (OmegaConfBaseException, HydraException) as err:
         raise ConfigError(one_line(err)) from None
     except ValueError as err:
@@ -164,7 +174,7 @@ def load(overrides: list[str] | tuple[str, ...] = (), hydra_overrides: list[str]
     except (OmegaConfBaseException, HydraException) as err:
         raise ConfigError(_group_file_problem(str(err)) or one_line(err)) from None
     if hydra_overrides:
-        cfg = OmegaConf.masked_copy(cfg, [k for k in cfg.keys() if k != "hydra"])
+        cfg = OmegaConf.masked_copy(cfg, [str(k) for k in cfg.keys() if k != "hydra"])
     return to_object(cfg)
 
 

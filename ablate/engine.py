@@ -11,7 +11,7 @@ import random
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Protocol, cast
 
 import numpy as np
 import torch
@@ -169,7 +169,7 @@ def seed_everything(seed: int, threads: int) -> torch.Generator:
 def train_step(model: Driver, batch: dict[str, torch.Tensor], opt: torch.optim.Optimizer, weights: LossWeights,
                step: int, grad_clip: float = 10.0, channels_last: bool = False, precision: str = "32") -> dict[str, float]:
     """One optimiser step. `model` may be wrapped in DistributedDataParallel (its gradients are then averaged)."""
-    core = getattr(model, "module", model)
+    core = cast(Driver, getattr(model, "module", model))
     device = next(core.parameters()).device
     batch = {k: v.to(device, non_blocking=True) for k, v in batch.items()}
     model.train()

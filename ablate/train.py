@@ -20,7 +20,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from ablate.config import CONF_DIR, ConfigError, load, one_line, to_object
+from ablate.config import CONF_DIR, ConfigError, container, load, one_line, to_object
 from ablate.sweep.identity import PARENT_ENV, config_hash, flatten, git_commit
 from ablate.sweep.plan import Plan, Resume, Reuse, Skip, Train, plan_job
 from ablate.sweep.samples import SAMPLES_FILE, write_samples
@@ -42,7 +42,7 @@ def _run_job(cfg: DictConfig) -> dict[str, float] | None:
     app = to_object(cfg)
     hc = HydraConfig.get()
     choices = {k: str(v) for k, v in hc.runtime.choices.items() if k in COMPONENTS}
-    resolved = OmegaConf.to_container(cfg, resolve=True)
+    resolved = container(cfg)
     chash = config_hash(resolved)
     out_dir, rank = Path(hc.runtime.output_dir), 0
     if app.trainer.world_size > 1:
@@ -58,6 +58,7 @@ def _run_job(cfg: DictConfig) -> dict[str, float] | None:
     run_file = out_dir / "mlflow_run_id"  # a requeued or restarted job finds its run here and resumes it
     plan: Plan = Train()
     if rank == 0:
+        assert store is not None  # rank 0 opened it
         if parent is None:  # a single run: what killed runs left RUNNING ends KILLED first (a sweep does it at start)
             _end_orphans(store, app.tracking.stale_after_s)
         prior_id = run_file.read_text().strip() if run_file.exists() else None
@@ -67,6 +68,7 @@ def _run_job(cfg: DictConfig) -> dict[str, float] | None:
         plan = share(plan)
     if rank > 0:
         return None if isinstance(plan, (Skip, Reuse)) else _train(app, out_dir, None, False)
+    assert store is not None
     if isinstance(plan, Skip):
         log.info("run %s of this job is FINISHED already", plan.run_id)
         return None
@@ -130,7 +132,8 @@ def _train(app, out_dir: Path, run, multirun: bool) -> dict[str, float]:
         spans = {s: getattr(app.data, s) for s in paths}
         run.log_datasets({s: (p, f"world seeds {spans[s].seed_start}..{spans[s].seed_start + spans[s].n - 1} "
                                  f"({spans[s].n} samples)") for s, p in paths.items()})
-    ckpt, samples = out_dir / "model.pt", {}
+    ckpt = out_dir / "model.pt"
+    samples: dict = {}  # the test split's per-sample metrics, filled by fit
     final = fit(model, ds["train"], ds["val"], ds["test"], replace(app.trainer, seed=app.seed), app.optim, app.loss,
                 run if run is not None else MemoryTracker(), app.world.dt_s, ckpt if run is not None else None,
                 out_dir / "snapshot.pt", samples)
@@ -204,7 +207,9 @@ def expand(argv: list[str]) -> tuple[list[str], list[str], list[list[str]]]:
     loader = ConfigLoaderImpl(config_search_path=create_config_search_path(str(CONF_DIR)))
     try:
         parsed = OverridesParser.create(config_loader=loader).parse_overrides(_overrides(argv))
-        base, hydra_, swept = [], [], []
+        base: list[str] = []
+        hydra_: list[str] = []
+        swept: list[list[str]] = []
         for o in parsed:
             key = o.get_key_element()
             if o.is_sweep_override():

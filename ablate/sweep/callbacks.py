@@ -19,9 +19,10 @@ REPORTED: set[str] = set()  # the sweeps whose report this process wrote (on_mul
 
 
 def _tracking(config: DictConfig):
+    from ablate.config import container
     from ablate.tracking import TrackingConfig
 
-    return TrackingConfig(**OmegaConf.to_container(config.tracking, resolve=True))
+    return TrackingConfig(**container(config.tracking))
 
 
 class SweepCallback(Callback):
@@ -51,7 +52,7 @@ class SweepCallback(Callback):
             from ablate.config import to_object
             from ablate.data import build_all
 
-            job = OmegaConf.masked_copy(config, [k for k in config.keys() if k != "hydra"])
+            job = OmegaConf.masked_copy(config, [str(k) for k in config.keys() if k != "hydra"])
             app = to_object(job)
             build_all(app.world, app.raster, app.data, progress=True)
         except Exception as err:  # a bad base config: each job reports it and fails on its own

@@ -71,7 +71,9 @@ class ClaimsConfig:
 def load_config(path: Path) -> ClaimsConfig:
     from omegaconf import OmegaConf
 
-    raw = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+    from ablate.config import container
+
+    raw = container(OmegaConf.load(path))
     return ClaimsConfig(raw.get("alpha", 0.05), raw.get("min_seeds", 3), [Claim(**c) for c in raw["claims"]])
 
 

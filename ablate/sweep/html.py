@@ -32,9 +32,9 @@ def _uri(path: Path) -> str:
     """A data: URI; overlays (PNG) are re-encoded as JPEG to keep the page small, charts and GIFs stay."""
     data, mime = path.read_bytes(), {"png": "image/png", "gif": "image/gif"}[path.suffix[1:]]
     if path.suffix == ".png" and path.stat().st_size > 40_000:
-        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 88])
-        if ok:
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)  # None: not a PNG it can read
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 88]) if img is not None else (False, None)
+        if ok and buf is not None:
             data, mime = buf.tobytes(), "image/jpeg"
     return f"data:{mime};base64,{base64.b64encode(data).decode()}"
 
@@ -60,7 +60,8 @@ def _table(rep: Report) -> str:
 
 def markdown_html(md: str) -> str:
     """Markdown text of the report (pipe tables, paragraphs, **bold**) -> HTML."""
-    out, rows = [], []
+    out: list[str] = []
+    rows: list[list[str]] = []
 
     def inline(text: str) -> str:
         return re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", re.sub(r"`(.+?)`", r"<code>\1</code>", html.escape(text)))

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from typing import Any, cast
 
 from omegaconf import OmegaConf
 
@@ -42,7 +43,7 @@ def attach_ray(config) -> None:
         return
     from omegaconf import OmegaConf
 
-    init = OmegaConf.to_container(launcher.ray.init, resolve=True) or {}
+    init = cast(dict[str, Any], OmegaConf.to_container(launcher.ray.init, resolve=True) or {})
     if not init.get("address"):
         return
     import ray

@@ -16,7 +16,7 @@ def write_samples(path: Path, samples: dict[str, np.ndarray]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     with open(tmp, "wb") as f:
-        np.savez_compressed(f, **samples)
+        np.savez_compressed(f, **samples)  # type: ignore[arg-type]  # numpy types **kwds as allow_pickle
     tmp.replace(path)
 
 
