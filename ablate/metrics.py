@@ -9,6 +9,8 @@ import math
 
 import torch
 
+from ablate.raster.frame import to_metres
+
 
 def ade(pred: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
     """ADE = (1/K) sum_k ||p_hat_k - p_k||_2, per sample. pred, gt: (N, K, 2) -> (N,)."""
@@ -24,10 +26,9 @@ def box_masks(xy: torch.Tensor, heading: torch.Tensor, length: float, width: flo
               m_per_px: float, ego_ahead_frac: float) -> torch.Tensor:
     """(N, K) boxes of length x width centred at xy with heading -> (N, K, H, W) bool pixel masks,
     a pixel belonging to a box when its centre does."""
-    idx = torch.arange(size_px, dtype=xy.dtype)
+    centres = torch.arange(size_px, dtype=xy.dtype) + 0.5
     # pixel centres in the ego frame: row r -> x, column c -> y
-    px_x = (size_px * ego_ahead_frac - 0.5 - idx) * m_per_px  # (H,)
-    px_y = (size_px / 2 - 0.5 - idx) * m_per_px  # (W,)
+    px_x, px_y = to_metres(centres, centres, size_px, m_per_px, ego_ahead_frac)  # (H,), (W,)
     dx = px_x[None, None, :, None] - xy[..., 0, None, None]  # (N, K, H, 1)
     dy = px_y[None, None, None, :] - xy[..., 1, None, None]  # (N, K, 1, W)
     c, s = torch.cos(heading)[..., None, None], torch.sin(heading)[..., None, None]

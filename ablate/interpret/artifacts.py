@@ -23,6 +23,7 @@ from ablate.interpret import maps
 from ablate.interpret.scenes import Group, Sample
 from ablate.models.driver import Driver
 from ablate.raster import RasterConfig, composite
+from ablate.raster.frame import to_px
 
 EXPERT_RGB, MODEL_RGB = (60, 220, 60), (255, 70, 70)
 
@@ -50,8 +51,8 @@ class Painter:
 
     def pixels(self, xy: np.ndarray) -> np.ndarray:
         """Ego-frame metres (K, 2) -> input pixels (column, row)."""
-        n, r = self.raster.size_px, self.raster
-        return np.stack([n / 2 - xy[:, 1] / r.m_per_px, n * r.ego_ahead_frac - xy[:, 0] / r.m_per_px], -1)
+        r = self.raster
+        return np.stack(to_px(xy[:, 0], xy[:, 1], r.size_px, r.m_per_px, r.ego_ahead_frac), -1)
 
     def tile(self, s: Sample, alpha: np.ndarray, predicted: np.ndarray | None = None, extra: list[str] = ()) -> np.ndarray:
         img = maps.overlay(composite(s.inputs), alpha, self.stride, s.cause, self.tile_px)

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import torch
 
+from ablate.raster.frame import to_metres, to_px
+
 
 @dataclass(frozen=True)
 class Grid:
@@ -25,8 +27,7 @@ class Grid:
     def to_grid(self, xy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(..., 2) ego frame (x forward, y left, m) -> continuous (column, row) in cells, edges at integers:
         cell (r, c) spans [c, c + 1) x [r, r + 1), its centre at (c + 0.5, r + 0.5). Heading up: ahead is row 0."""
-        col = self.size_px / 2 - xy[..., 1] / self.m_per_px  # pixel edges: 0 .. size_px
-        row = self.size_px * self.ego_ahead_frac - xy[..., 0] / self.m_per_px
+        col, row = to_px(xy[..., 0], xy[..., 1], self.size_px, self.m_per_px, self.ego_ahead_frac)  # edges: 0 .. size_px
         return col / self.stride, row / self.stride
 
     def to_cells(self, xy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -43,6 +44,5 @@ class Grid:
         ri, ci = (index // self.w).to(offset.dtype), (index % self.w).to(offset.dtype)
         col = (ci + 0.5 + offset[..., 0]) * self.stride
         row = (ri + 0.5 + offset[..., 1]) * self.stride
-        x = (self.size_px * self.ego_ahead_frac - row) * self.m_per_px
-        y = (self.size_px / 2 - col) * self.m_per_px
+        x, y = to_metres(col, row, self.size_px, self.m_per_px, self.ego_ahead_frac)
         return torch.stack([x, y], -1)

@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from ablate.raster.channels import RasterConfig, channel_names, target_names
+from ablate.raster.frame import ego_px
 from ablate.world.geometry import box_corners
 from ablate.world.map import light_strip, stop_line_polygon, stop_sign_position
 from ablate.world.scene import Scene
@@ -37,11 +38,11 @@ class Raster:
 
 
 def ego_matrix(pose: np.ndarray, cfg: RasterConfig) -> np.ndarray:
-    """3x3 affine world (x, y) -> pixel (col, row), pixel centres at integers, heading up."""
+    """3x3 affine world (x, y) -> pixel (col, row), pixel centres at integers (OpenCV's convention: the edge
+    coordinates of `frame` minus a half), heading up."""
     x, y, yaw = float(pose[0]), float(pose[1]), float(pose[2])
     c, s, k = np.cos(yaw), np.sin(yaw), 1.0 / cfg.m_per_px
-    cx = cfg.size_px / 2 - 0.5
-    cy = cfg.size_px * cfg.ego_ahead_frac - 0.5
+    cx, cy = (v - 0.5 for v in ego_px(cfg.size_px, cfg.ego_ahead_frac))
     return np.array([[s * k, -c * k, cx - (x * s - y * c) * k],
                      [-c * k, -s * k, cy + (x * c + y * s) * k],
                      [0.0, 0.0, 1.0]])
