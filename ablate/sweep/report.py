@@ -161,15 +161,23 @@ def write_report(store, parent_id: str, out_root: Path, html: bool = True) -> Re
     return rep
 
 
+LOCATIONS = ("tracking.root", "tracking.uri", "data.root", "hydra.sweep.dir", "hydra.run.dir")  # where, not what
+
+
 def _command(run) -> str:
-    """The sweep's command line as its parent run recorded it, with absolute paths inside this checkout written
-    relative to it (a reader reruns it from their own clone)."""
+    """The sweep's command line as its parent run recorded it, for a reader to rerun from their own clone: absolute
+    paths inside this checkout written relative to it, and a path elsewhere (a store or cache on another disk: it
+    says where the sweep wrote, not what it computed) left out."""
     root = Path(__file__).resolve().parents[2]
     out = []
     for o in run.data.tags.get("ablate.overrides", "").split():
         key, eq, value = o.partition("=")
-        if eq and value.startswith("/") and Path(value).resolve().is_relative_to(root):
-            value = str(Path(value).resolve().relative_to(root))
+        if eq and value.startswith("/"):
+            if not Path(value).resolve().is_relative_to(root):
+                if key.lstrip("+") in LOCATIONS:
+                    continue
+            else:
+                value = str(Path(value).resolve().relative_to(root))
         out.append(f"{key}{eq}{value}")
     return "ablate-train " + " ".join(out)
 

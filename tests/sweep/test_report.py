@@ -2,6 +2,7 @@
 the CSV (intervals, Δ against A, best), ties and LaTeX."""
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -82,3 +83,16 @@ def test_latex_escapes_and_bolds_the_best():
     assert r"Model & ADE (m) & collision rate \\" in tex
     assert r"C & \textbf{0.220 $\pm$ 0.020} & 0.100 \\" in tex and r"A & 0.320 $\pm$ 0.028 & 0.100 \\" in tex
     assert "±" not in tex and "%" not in tex.replace(r"\%", "")
+
+
+def test_the_sweep_command_is_rerunnable_from_another_clone():
+    from types import SimpleNamespace
+
+    from ablate.sweep.report import _command
+
+    root = Path(__file__).resolve().parents[2]
+    tags = {"ablate.overrides": f"experiment=ablation tracking.root={root}/runs/abl data.root=/mnt/other/cache "
+                                "hydra.sweep.dir=/mnt/other/sweeps model.feature_net.width=32 interpret.out=/mnt/x"}
+    cmd = _command(SimpleNamespace(data=SimpleNamespace(tags=tags)))
+    # inside the checkout: relative; a location elsewhere: left out; any other absolute value: kept as it is
+    assert cmd == "ablate-train experiment=ablation tracking.root=runs/abl model.feature_net.width=32 interpret.out=/mnt/x"
