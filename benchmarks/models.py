@@ -176,7 +176,7 @@ def engine_overhead(variant: str, batch: int, steps: int, threads: int) -> tuple
         fit(build(variant, "cpu", batch), ds, ds, ds, cfg, OptimConfig(lr=1e-4), LossWeights(), tracker, 0.2,
             snapshot=folder / f"snap{n}.pt")
         tracker.flush()
-        return time.perf_counter() - t, tracker.store.client.get_run(run_id).data.metrics["time/loader_wait_frac"]
+        return time.perf_counter() - t, tracker.store.client.get_run(run_id).data.metrics["time.loader_wait_frac"]
 
     evaluate = engine.evaluate
     engine.evaluate = lambda *a, **k: {}  # the training loop alone
