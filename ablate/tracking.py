@@ -179,6 +179,9 @@ def end_orphans(store: Store, stale_after_s: float) -> list[tuple[str, str]]:
     for r in running:
         if r.info.run_id in alive:
             continue
+        r = store.client.get_run(r.info.run_id)  # the search is a snapshot: the run may have ended since, and its
+        if r.info.status != "RUNNING" or _alive(r, stale_after_s):  # process with it - a FINISHED run stays so
+            continue
         owner = r.data.tags.get("ablate.owner", "an unknown process")
         reason = (f"orphaned: its owner {owner} is gone (found {time.strftime('%Y-%m-%d %H:%M:%S')} by "
                   f"{os.uname().nodename}); a rerun of the sweep trains it again")

@@ -77,3 +77,18 @@ def test_a_killed_sweeps_runs_end_killed_and_live_ones_stay(tmp_path):
         r = store.client.get_run(rid)
         assert r.info.status == "KILLED" and "orphaned: its owner" in r.data.tags["ablate.error"]
     assert prior_run(store, dead_child, cfg.stale_after_s).owner_alive is False
+
+
+def test_a_run_that_finished_after_the_orphan_search_stays_finished(tmp_path, monkeypatch):
+    """The search for RUNNING runs is a snapshot: a run that ends FINISHED (and whose process exits) before its
+    owner is checked must not be turned KILLED - with four sweeps on one store that lost a finished run."""
+    store = open_store(TrackingConfig(root=str(tmp_path / "runs")))
+    host = os.uname().nodename
+    run = store.client.create_run(store.experiment_id, run_name="A-seed0",
+                                  tags={"ablate.owner": f"{host}:999999:1", "ablate.heartbeat": f"{time.time():.0f}"})
+    stale = store.client.search_runs([store.experiment_id], "attributes.status = 'RUNNING'")  # it is RUNNING here
+    assert [r.info.run_id for r in stale] == [run.info.run_id]
+    store.client.set_terminated(run.info.run_id, "FINISHED")  # ... and ends before the owner check
+    monkeypatch.setattr(store.client, "search_runs", lambda *a, **k: stale)
+    assert end_orphans(store, 3600.0) == []
+    assert store.client.get_run(run.info.run_id).info.status == "FINISHED"
