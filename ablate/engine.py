@@ -105,7 +105,7 @@ class TrainerConfig:
 @dataclass
 class OptimConfig:
     """Adam with an exponentially decaying learning rate (the paper's training), or a cosine decay to zero at
-    trainer.steps (what a short budget can afford: the last steps at a small rate fit the offsets)."""
+    trainer.steps (lever `cosine`; at the `ablation` budget it trained worse: README, Results)."""
 
     lr: float = 1e-3
     schedule: str = "exp"  # exp: times lr_decay every lr_decay_steps | cosine: half a cosine to 0 at trainer.steps

@@ -42,9 +42,14 @@ class TrackingConfig:
 SCHEMES = ("sqlite", "http", "https", "postgresql", "mysql", "mssql")  # what MLflow 3 tracks to (no plain files)
 
 
+def _scheme(uri: str) -> str:
+    """sqlite, http, postgresql, ... ('' for none); a driver suffix (postgresql+psycopg2) is dropped."""
+    return uri.split(":", 1)[0].split("+", 1)[0].lower() if ":" in uri else ""
+
+
 def resolve_uri(cfg: TrackingConfig) -> str:
     if cfg.uri:
-        scheme = cfg.uri.split(":", 1)[0].split("+", 1)[0].lower() if ":" in cfg.uri else ""
+        scheme = _scheme(cfg.uri)
         if scheme not in SCHEMES:
             raise TrackingError(f"tracking.uri {cfg.uri!r} has an unsupported scheme {scheme or '(none)'!r}; use "
                                 "sqlite:////abs/path/mlflow.db, http(s)://host:port (an MLflow server) or a database "
@@ -130,9 +135,9 @@ def artifact_root(cfg: TrackingConfig, uri: str) -> str | None:
     """Where a new experiment keeps its artifacts: a server decides for itself (None); a database the job opens
     directly keeps them beside an sqlite file, or under tracking.root, never in ./mlruns of whatever folder
     the job runs from (MLflow's default)."""
-    if uri.split(":", 1)[0].lower() in ("http", "https"):
+    if _scheme(uri) in ("http", "https"):
         return None
-    if uri.startswith("sqlite:"):
+    if _scheme(uri) == "sqlite":
         return (Path(uri.split(":///", 1)[-1]).parent / "artifacts").absolute().as_uri()
     return (Path(cfg.root).expanduser().absolute() / "artifacts").as_uri()
 

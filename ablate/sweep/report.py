@@ -173,11 +173,11 @@ def _command(run) -> str:
     for o in run.data.tags.get("ablate.overrides", "").split():
         key, eq, value = o.partition("=")
         if eq and value.startswith("/"):
-            if not Path(value).resolve().is_relative_to(root):
-                if key.lstrip("+") in LOCATIONS:
-                    continue
-            else:
-                value = str(Path(value).resolve().relative_to(root))
+            path = Path(value).resolve()
+            if path.is_relative_to(root):
+                value = str(path.relative_to(root))
+            elif key.lstrip("+") in LOCATIONS:
+                continue
         out.append(f"{key}{eq}{value}")
     return "ablate-train " + " ".join(out)
 
