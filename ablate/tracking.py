@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import time
 import traceback
 import urllib.error
@@ -224,6 +225,10 @@ def finished_run(store: Store, config_hash: str) -> str | None:
     return trained[0].info.run_id if trained else None
 
 
+# how SQLite and PostgreSQL word a broken unique key
+DUPLICATE_KEY = re.compile(r"UNIQUE constraint failed|duplicate key value violates unique constraint")
+
+
 class RunTracker:
     """The engine's Tracker: buffers step metrics and sends them in batches."""
 
@@ -284,7 +289,19 @@ class RunTracker:
                                        source=json.dumps({"uri": str(Path(folder).absolute()), "holds": holds})),
                                [InputTag("mlflow.data.context", split)])
                   for split, (folder, holds) in splits.items()]
-        self._send(self.store.client.log_inputs, self.run_id, inputs)
+        self._send(self._log_inputs, inputs)
+
+    def _log_inputs(self, inputs: list) -> None:
+        """MLflow looks a dataset up, then inserts it if missing: two jobs that log the same new split at once
+        race, and the loser's insert breaks the table's unique key. Its retry finds the winner's row and links it."""
+        from mlflow.exceptions import MlflowException
+
+        for attempt in range(3):
+            try:
+                return self.store.client.log_inputs(self.run_id, inputs)
+            except MlflowException as err:
+                if attempt == 2 or not DUPLICATE_KEY.search(str(err)):
+                    raise
 
     def _send(self, call, *args, **kwargs) -> None:
         """One call to the store; a store that stops answering mid-run (a dead server) fails the job in one line.

@@ -288,6 +288,13 @@ def main() -> None:
                 finish_sweep(load(expand(argv)[0]).tracking, parent)
             except Exception as err:  # never mask what stopped Hydra
                 log.error("could not write the sweep's report: %s", err)
+    from ablate.sweep.callbacks import UNFINISHED
+
+    if UNFINISHED:  # the sweep went on past its failed jobs; its exit status still says they failed
+        n = sum(UNFINISHED.values())
+        print(f"ablate-train: {n} job(s) of the sweep did not finish (the report lists them with their errors); "
+              "fix the cause and run the same command again: it trains only what is missing", file=sys.stderr)
+        sys.exit(1)
 
 
 if __name__ == "__main__":

@@ -97,3 +97,29 @@ def test_two_processes_creating_one_fresh_store_at_once_both_succeed(tmp_path):
         outs = [p.communicate(timeout=120) for p in procs]
         assert all(p.returncode == 0 for p in procs), [err[-1500:] for _, err in outs]
         assert len({out.strip() for out, _ in outs}) == 1  # one experiment, the same id for all
+
+
+def test_two_jobs_logging_one_new_dataset_at_once_both_link_it(store, tmp_path, monkeypatch):
+    """MLflow looks a dataset up and inserts it if missing; the job that loses the race between two processes
+    gets the unique key's error from its insert. Here the winner logs while the loser's first call fails so."""
+    from mlflow.exceptions import MlflowException
+
+    folder = tmp_path / "cache" / "train-abc123"
+    with job_run(store, "winner", {}) as winner, job_run(store, "loser", {}) as loser:
+        real, calls = store.client.log_inputs, []
+
+        def lost_race(run_id, inputs):
+            calls.append(run_id)
+            if len(calls) == 1:
+                winner.log_datasets({"train": (folder, "seeds 0-9")})
+                raise MlflowException("(sqlite3.IntegrityError) UNIQUE constraint failed: datasets.experiment_id, "
+                                      "datasets.name, datasets.digest")
+            return real(run_id, inputs)
+
+        monkeypatch.setattr(store.client, "log_inputs", lost_race)
+        loser.log_datasets({"train": (folder, "seeds 0-9")})
+        monkeypatch.setattr(store.client, "log_inputs", lambda *a: (_ for _ in ()).throw(MlflowException("boom")))
+        with pytest.raises(TrackingError, match="stopped taking run .*boom"):  # any other error: one line, no retry
+            loser.log_datasets({"val": (folder, "seeds 10-11")})
+    for run in (winner, loser):
+        assert [d.dataset.digest for d in store.client.get_run(run.run_id).inputs.dataset_inputs] == ["abc123"]

@@ -16,6 +16,7 @@ from ablate.sweep.identity import PARENT_ENV, git_commit
 
 log = logging.getLogger("ablate.sweep")
 REPORTED: set[str] = set()  # the sweeps whose report this process wrote (on_multirun_end, or ablate-train's exit)
+UNFINISHED: dict[str, int] = {}  # of those, the sweeps with jobs that did not finish: parent -> how many
 
 
 def _tracking(config: DictConfig):
@@ -77,4 +78,6 @@ def finish_sweep(cfg, parent: str) -> None:
     store = tracking.open_store(cfg)
     rep = write_report(store, parent, Path(cfg.root) / "reports")
     print(rep.markdown)
+    if rep.failed:
+        UNFINISHED[parent] = len(rep.failed)
     tracking.end_run(store, parent, "FAILED" if rep.failed else "FINISHED")

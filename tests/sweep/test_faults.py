@@ -161,7 +161,9 @@ def test_four_sweeps_at_once_on_one_fresh_store_all_complete_with_every_metric(t
     runs = s.client.search_runs([s.experiment_id], max_results=1000)
     parents = [r for r in runs if r.data.tags.get("ablate.role") == "sweep"]
     kids = [r for r in runs if r.data.tags.get("ablate.role") != "sweep"]
-    assert len(parents) == 4 and len(kids) == 8 and all(r.info.status == "FINISHED" for r in runs)
+    unfinished = [(r.info.run_name, r.info.status, r.data.tags.get("ablate.error", "")[:300]) for r in runs
+                  if r.info.status != "FINISHED"]
+    assert len(parents) == 4 and len(kids) == 8 and not unfinished, (unfinished, [sw.output[-2000:] for sw in sweeps])
     db = sqlite3.connect(tmp_path / "runs" / "mlflow.db")
     assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
     assert db.execute("select count(*) from (select 1 from metrics group by run_uuid, key, step, timestamp, value "

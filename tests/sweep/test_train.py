@@ -156,6 +156,7 @@ def test_a_failing_job_is_failed_with_its_traceback_and_the_sweep_goes_on(sweep)
     assert "traceback.txt" in {a.path for a in s.client.list_artifacts(runs["1e+30"].info.run_id)}
     assert "unfinished runs" in res.stdout and "FAILED" in res.stdout
     assert parents[-1].info.status == "FAILED"
+    assert res.returncode == 1 and "1 job(s) of the sweep did not finish" in res.stderr, res.stderr[-2000:]
 
 
 @pytest.mark.slow
