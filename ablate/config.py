@@ -16,6 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
 
 from ablate.data.cache import DataConfig
+from ablate.drive.config import ClosedLoopConfig
 from ablate.engine import OptimConfig, TrainerConfig
 from ablate.interpret.config import InterpretConfig
 from ablate.losses import LossWeights
@@ -40,6 +41,7 @@ class AppConfig:
     trainer: TrainerConfig = field(default_factory=TrainerConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     interpret: InterpretConfig = field(default_factory=InterpretConfig)
+    closed_loop: ClosedLoopConfig = field(default_factory=ClosedLoopConfig)
     seed: int = 0
     force: bool = False
 
@@ -50,6 +52,9 @@ class AppConfig:
         from ablate.models.build import check_compatible
 
         check_compatible(self.model, self.raster)
+        if self.closed_loop.enabled and self.closed_loop.scenes > self.data.test.n:
+            raise ValueError(f"closed_loop.scenes={self.closed_loop.scenes} exceeds the test split's {self.data.test.n} "
+                             "scenes; lower closed_loop.scenes or raise data.test.n")
         panel = self.interpret.seeds
         for name in ("train", "val", "test"):
             seeds = getattr(self.data, name).seeds

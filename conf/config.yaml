@@ -15,6 +15,7 @@ defaults:
   - trainer: cpu
   - tracking: local
   - interpret: default
+  - closed_loop: default
   - variant: A
   - experiment: null
   - recipe: default      # one lever of the recipe changed (conf/recipe/), after the experiment: the lever wins

@@ -80,7 +80,7 @@ def plan_nudges(ego: Vehicle, agents: list[AgentSpec], m: RoadMap, e: ExpertConf
         need = d_c.max() + e.nudge_clearance_m + ego.W / 2
         if need > allowed:
             continue
-        ramp = max(12.0, 1.5 * ego.spec.v0_mps)
+        ramp = max(16.0, 2.5 * ego.spec.v0_mps)  # shorter ramps outran the lateral control: the ego clipped parked cars
         lo, hi = s_c.min() - ego.L / 2 - 1.0, s_c.max() + ego.L / 2 + 1.0
         bumps.append(Bump(lo - ramp, lo, hi, hi + ramp, a.id, need))
     return Nudges(bumps)
@@ -95,14 +95,23 @@ class Lateral:
 
     def steer(self, ego: Vehicle, dist: float, dt: float) -> None:
         """Move the ego `dist` metres: feed-forward of the route and d_ref, plus PD on offset and heading."""
-        e = self.cfg
         kp = ego.path.at(ego.path.curvature, ego.s)
         d_r, d_r1, d_r2 = (float(x) for x in self.nudges.d_ref(ego.s))
         k1, k2 = 0.04, 0.32  # natural frequency 0.2 / m, damping 0.8
         cmd = kp + d_r2 + k1 * (d_r - self.d) + k2 * (math.atan(d_r1) - self.psi)
-        cmd = float(np.clip(cmd, -e.curvature_max_1pm, e.curvature_max_1pm))
+        self.move(ego, dist, self.bounded(cmd, dt))
+
+    def bounded(self, kappa: float, dt: float) -> float:
+        """A wanted curvature within the bounds: its magnitude, then its rate of change over dt."""
+        e = self.cfg
+        cmd = float(np.clip(kappa, -e.curvature_max_1pm, e.curvature_max_1pm))
         rate = e.curvature_rate_max_1pms * dt
-        self.kappa_cmd = float(np.clip(cmd, self.kappa_cmd - rate, self.kappa_cmd + rate))
+        return float(np.clip(cmd, self.kappa_cmd - rate, self.kappa_cmd + rate))
+
+    def move(self, ego: Vehicle, dist: float, kappa: float) -> None:
+        """Drive `dist` metres at curvature `kappa` (already within the bounds), in the route's Frenet frame."""
+        self.kappa_cmd = kappa
+        kp = ego.path.at(ego.path.curvature, ego.s)
         denom = max(1 - kp * self.d, 0.2)
         ego.s += dist * math.cos(self.psi) / denom
         self.d += dist * math.sin(self.psi)

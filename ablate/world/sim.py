@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -41,6 +41,13 @@ class SimResult:
     binding: list[list[tuple[str, int]]]  # per step: what bound the expert's decision
     route: Path
     ego_s: np.ndarray  # (T,) arc length of the ego on its route
+
+
+class EgoControl(Protocol):
+    """What drives the ego in closed loop: from its pose (x, y, yaw, v), the acceleration and curvature it wants
+    for the next step; the world bounds both as it bounds the expert's (acceleration, jerk, curvature, its rate)."""
+
+    def command(self, pose: np.ndarray, v: float) -> tuple[float, float]: ...
 
 
 class Conflict(NamedTuple):
@@ -258,13 +265,16 @@ class Sim:
         a = min([a_free] + [x.accel for x in terms])
         if vi.spec.brake_at_s is not None and t >= vi.spec.brake_at_s:
             a = min(a, -vi.spec.brake_decel_mps2)
-        step = e.jerk_max_mps3 * self.dt
+        bound = [(k, oid) for acc, k, oid in terms if acc < a_free - MATERIAL_MPS2 and acc <= a + MATERIAL_MPS2]
+        return self._bounded(vi, a), bound
+
+    def _bounded(self, vi: Vehicle, a: float) -> float:
+        """A wanted acceleration within the driver model's bounds: jerk-limited except in an emergency."""
+        e, step = self.ecfg, self.ecfg.jerk_max_mps3 * self.dt
         a_cmd = min(max(a, vi.a - step), vi.a + step)
         if a < vi.a - step and a < -e.decel_comfort_mps2:
             a_cmd = a  # emergencies are not jerk-limited
-        a_cmd = min(max(a_cmd, -e.decel_max_mps2), e.accel_max_mps2)
-        bound = [(k, oid) for acc, k, oid in terms if acc < a_free - MATERIAL_MPS2 and acc <= a + MATERIAL_MPS2]
-        return a_cmd, bound
+        return min(max(a_cmd, -e.decel_max_mps2), e.accel_max_mps2)
 
     def _advance(self, vi: Vehicle, a: float) -> float:
         v_new = vi.v + a * self.dt
@@ -308,23 +318,37 @@ class Sim:
 
     def _tick(self, step: int, t: float) -> tuple[np.ndarray, float, list[tuple[str, int]]]:
         """One step: the poses and ego arc length at `step`, what bound the ego; then everyone moves."""
+        poses, ego_s = self._observe(step, t)
+        return poses, ego_s, self._move(t, poses)
+
+    def _observe(self, step: int, t: float) -> tuple[np.ndarray, float]:
+        """Every agent's pose at `step` and the ego's arc length (the perturbation lands at t = 0)."""
         if step == self.now and self.spec.perturb != (0.0, 0.0):
             self.lateral.d += self.spec.perturb[0]
             self.lateral.psi += self.spec.perturb[1]
-        poses = self._poses(t)
-        ego_s = self.ego.s
+        return self._poses(t), self.ego.s
+
+    def _move(self, t: float, poses: np.ndarray, ego: "EgoControl | None" = None) -> list[tuple[str, int]]:
+        """Everyone decides on `poses` and moves one step; -> what bound the expert's decision for the ego.
+        `ego`, where given, drives the ego instead of the expert (closed loop): the expert still decides, so the
+        world knows what would bind it, but the ego moves by the control's acceleration and curvature."""
         self._update_pedestrians(t)
         decisions = {i: self._decide(i, t, poses) for i in self.vehicles}
         bound = list(decisions[0][1])
         lo, hi = self.ego.s - 1.0, self.ego.s + self.ego.v * self.dt + 1.0
         bound += [("parked_car", i) for i in self.nudges.near(lo, hi)]
         for i, (a, _) in decisions.items():
+            if i == 0 and ego is not None:
+                a_want, kappa_want = ego.command(poses[0], self.ego.v)
+                dist = self._advance(self.ego, self._bounded(self.ego, a_want))
+                self.lateral.move(self.ego, dist, self.lateral.bounded(kappa_want, self.dt))
+                continue
             dist = self._advance(self.vehicles[i], a)
             if i == 0:
                 self.lateral.steer(self.ego, dist, self.dt)
             else:
                 self.vehicles[i].s += dist
-        return poses, ego_s, bound
+        return bound
 
     def _copy_state(self, src: "Sim") -> None:
         """Take over `src`'s dynamic state for the agents both have (matched by id)."""

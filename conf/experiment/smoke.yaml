@@ -14,3 +14,7 @@ hydra:
 interpret:  # a lighter interpretability pass: the panel stays complete
   counterfactuals: 16
   episodes: 1
+closed_loop:  # every variant drives a few test scenes: the machinery runs, the figures are not the point
+  enabled: true
+  scenes: 8
+  horizon_s: 4.0

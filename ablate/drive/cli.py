@@ -1,0 +1,155 @@
+"""`ablate-drive`: drive a policy closed loop over the first test scenes and print the table.
+
+    ablate-drive --policy expert|cv|<run id> [--scenes N] [--horizon S] [overrides ...]
+    ablate-drive --parent <sweep run id> [--scenes N]
+
+A trained run is rebuilt from its logged config and checkpoint, driven, and its closed_loop.* metrics and the
+per-scene rows (closed_loop/scenes.csv) are logged to it. The references' world comes from the config and the
+overrides given (`data=default`); a run's from its own config.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import sys
+import tempfile
+from pathlib import Path
+
+log = logging.getLogger("ablate.drive")
+
+
+class DriveError(Exception):
+    """A one-line reason the drive cannot start."""
+
+
+def load_run(store, run_id: str):
+    """(its AppConfig, its model with the trained weights) from a run's logged config.yaml and checkpoint."""
+    from omegaconf import OmegaConf
+
+    from ablate.checkpoint import load_checkpoint
+    from ablate.config import ConfigError, to_object
+    from ablate.models import build_model
+
+    try:
+        r = store.client.get_run(run_id)
+    except Exception:  # MLflow raises several kinds for a missing run
+        raise DriveError(f"no run {run_id} in {store.uri}; give a run id from the MLflow UI (or --policy expert|cv)") from None
+    if r.data.tags.get("ablate.role") == "sweep":
+        raise DriveError(f"run {run_id} is a sweep's parent; drive its children with --parent {run_id}")
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            cfg_path = store.client.download_artifacts(run_id, "config.yaml", tmp)
+            ckpt = store.client.download_artifacts(run_id, "checkpoint/model.pt", tmp)
+        except Exception:
+            raise DriveError(f"run {run_id} has no config.yaml or checkpoint/model.pt (status {r.info.status}); "
+                             "only a run that finished training can drive") from None
+        raw = OmegaConf.load(cfg_path)
+        try:
+            app = to_object(raw)
+        except ConfigError as err:
+            raise DriveError(f"run {run_id}'s logged config does not load: {err}") from None
+        model = build_model(app.model, app.raster, app.world)
+        try:
+            load_checkpoint(model, Path(ckpt))
+        except RuntimeError as err:
+            first = next((ln.strip() for ln in str(err).splitlines()[1:] if ln.strip()), str(err))
+            raise DriveError(f"run {run_id}'s checkpoint does not fit the model its config builds ({first[:300]}); "
+                             "was it trained by another version of ablate?") from None
+    return app, model
+
+
+def drive_run(name: str, app, model, cl, out: Path) -> tuple[str, dict[str, float], Path]:
+    """Drive one trained model in its own test world, with the references. -> (table, metrics, scenes.csv)"""
+    from ablate.data.cache import split_world
+    from ablate.drive import evaluate
+    from ablate.drive.rollout import ModelPolicy
+
+    world = split_world(app.world, app.data, "test")
+    sc = evaluate.scenes(world, app.data.test.seed_start, cl)
+    refs = evaluate.references(world, sc, cl)
+    policy = ModelPolicy(name, model.cpu(), app.raster)
+    mine = evaluate.drive(policy, world, sc, cl)
+    metrics = evaluate.run_metrics(mine, refs, policy)
+    csv = evaluate.write_rows(out / "scenes.csv", sc, [*refs, mine])
+    return evaluate.table([*refs, mine]), metrics, csv
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="ablate-drive", description=__doc__.split("\n\n")[0])
+    who = p.add_mutually_exclusive_group(required=True)
+    who.add_argument("--policy", help="expert, cv, or a trained run's id")
+    who.add_argument("--parent", help="a sweep's parent run id: drive each of its FINISHED children")
+    p.add_argument("--scenes", type=int, default=None, help="test scenes to drive (default: closed_loop.scenes)")
+    p.add_argument("--horizon", type=float, default=None, help="seconds per scene (default: closed_loop.horizon_s)")
+    p.add_argument("--out", default=None, help="where scenes.csv goes (default: <tracking.root>/drive/<policy>)")
+    p.add_argument("overrides", nargs="*", help="config overrides (tracking.root=..., data=default, closed_loop.batch=...)")
+    a = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    try:
+        print(_main(a))
+    except DriveError as err:
+        print(f"ablate-drive: {err}", file=sys.stderr)
+        sys.exit(2)
+
+
+def _main(a) -> str:
+    from ablate.config import ConfigError, load
+    from ablate.drive import evaluate
+    from ablate.drive.config import POLICIES, ClosedLoopConfig
+    from ablate.tracking import RunTracker, TrackingError, open_store
+
+    try:
+        app = load(a.overrides)
+        cl = dataclasses.asdict(app.closed_loop)
+        cl.update({k: v for k, v in (("scenes", a.scenes), ("horizon_s", a.horizon)) if v is not None})
+        cfg = ClosedLoopConfig(**cl)
+    except (ConfigError, ValueError) as err:
+        raise DriveError(str(err)) from None
+    root = Path(app.tracking.root)
+    if a.policy in POLICIES:
+        if cfg.scenes > app.data.test.n:
+            raise DriveError(f"--scenes {cfg.scenes} exceeds the test split's {app.data.test.n} scenes; give at most "
+                             f"{app.data.test.n} or a larger split (data=default)")
+        from ablate.data.cache import split_world
+
+        world = split_world(app.world, app.data, "test")
+        sc = evaluate.scenes(world, app.data.test.seed_start, dataclasses.replace(cfg, references=["expert"]))
+        refs = evaluate.references(world, sc, dataclasses.replace(cfg, references=list(dict.fromkeys(["expert", a.policy]))))
+        evaluate.write_rows(Path(a.out or root / "drive" / a.policy) / "scenes.csv", sc, refs)
+        return evaluate.table(refs)
+    try:
+        store = open_store(app.tracking)
+    except TrackingError as err:
+        raise DriveError(str(err)) from None
+    if a.parent:
+        kids = store.client.search_runs([store.experiment_id], f"tags.mlflow.parentRunId = '{a.parent}' and "
+                                        "attributes.status = 'FINISHED'", max_results=1000)
+        kids = [r for r in kids if "ablate.reused_run" not in r.data.tags]
+        if not kids:
+            raise DriveError(f"sweep {a.parent} has no FINISHED trained child in {store.uri}; check the id "
+                             "(the parent's run id, shown as the sweep's run in the MLflow UI)")
+        ids = [r.info.run_id for r in sorted(kids, key=lambda r: r.info.run_name or "")]
+    else:
+        ids = [a.policy]
+    tables = []
+    for run_id in ids:
+        app_r, model = load_run(store, run_id)
+        cl_r = dataclasses.replace(cfg)
+        if cl_r.scenes > app_r.data.test.n:
+            raise DriveError(f"--scenes {cl_r.scenes} exceeds run {run_id}'s test split ({app_r.data.test.n} scenes); "
+                             f"give at most {app_r.data.test.n}")
+        run = store.client.get_run(run_id)
+        text, metrics, csv = drive_run(run.data.tags.get("ablate.variant", "model"), app_r, model, cl_r,
+                                       Path(a.out or root / "drive" / run_id))
+        tracker = RunTracker(store, run_id, flush_every=1000)
+        tracker.log_metrics(metrics, app_r.trainer.steps)
+        tracker.flush()
+        tracker.log_artifact(csv, "closed_loop")
+        tables.append(f"run {run_id} ({run.info.run_name}):\n{text}")
+    return "\n\n".join(tables)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,34 @@
+"""What the closed-loop pass drives, for how long, and whether a sweep's jobs run it after training."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ablate.world.scene import MAX_EPISODE_S
+
+POLICIES = ("expert", "cv")  # the references; a trained run is named by its run id
+
+
+@dataclass
+class ClosedLoopConfig:
+    enabled: bool = False  # drive every trained run after its test evaluation (its metrics: closed_loop.*)
+    scenes: int = 200  # the first test-split seeds
+    horizon_s: float = 8.0  # a scene ends earlier on a collision or when the ego leaves the drivable area
+    track_step: int = 2  # the ego follows the plan's waypoint this many steps ahead
+    stuck_s: float = 3.0  # standing this long with a free road ahead is "stuck"
+    batch: int = 50  # scenes driven in lockstep (one model call per step for all of them)
+    references: list[str] = field(default_factory=lambda: list(POLICIES))  # also driven, logged as closed_loop.<ref>.*
+
+    def __post_init__(self) -> None:
+        if self.scenes < 1:
+            raise ValueError(f"closed_loop.scenes must be >= 1, got {self.scenes}; drive at least one scene")
+        if not 0 < self.horizon_s <= MAX_EPISODE_S:
+            raise ValueError(f"closed_loop.horizon_s must lie in (0, {MAX_EPISODE_S}] s, got {self.horizon_s}")
+        for k in ("track_step", "batch"):
+            if getattr(self, k) < 1:
+                raise ValueError(f"closed_loop.{k} must be >= 1, got {getattr(self, k)}")
+        if self.stuck_s <= 0:
+            raise ValueError(f"closed_loop.stuck_s must be positive, got {self.stuck_s}")
+        unknown = [r for r in self.references if r not in POLICIES]
+        if unknown:
+            raise ValueError(f"closed_loop.references: unknown policy {unknown[0]!r}; choose from {', '.join(POLICIES)}")

@@ -1,0 +1,105 @@
+"""The closed-loop pass: drive the references and a policy over the first test scenes, judge every drive, and
+aggregate; the per-scene rows go to a CSV beside the metrics."""
+
+from __future__ import annotations
+
+import csv
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ablate.drive.config import ClosedLoopConfig
+from ablate.drive.rollout import ConstantVelocity, Drive, Expert, ModelPolicy, Policy, run
+from ablate.drive.rules import METRICS, aggregate, judge
+from ablate.world.config import WorldConfig
+from ablate.world.scenarios import build_spec
+from ablate.world.scene import Scene
+
+HEADLINE = ("score", "collision_at_fault", "offroad", "red_light", "stop_sign", "crosswalk_yield", "speeding",
+            "stuck", "progress", "ttc_min_s", "jerk_max")
+
+
+@dataclass
+class Drives:
+    """One policy's drives over the scenes, judged."""
+
+    policy: str
+    rows: list[dict[str, float]]
+    metrics: dict[str, float]  # closed_loop.<metric>[.<kind>]
+    drives: list[Drive] = field(repr=False, default_factory=list)
+    seconds: float = 0.0
+
+
+@dataclass
+class Scenes:
+    """The scenes, and the expert's drives of them: every policy's yardstick (progress) and the causes."""
+
+    seeds: list[int]
+    kinds: list[str]
+    causes: list[list[str]]
+    reference: Drives
+
+
+def scenes(world: WorldConfig, first_seed: int, cfg: ClosedLoopConfig) -> Scenes:
+    specs = [build_spec(first_seed + i, world, None) for i in range(cfg.scenes)]
+    t0 = time.perf_counter()
+    ref = run(specs, world, Expert(), cfg.horizon_s, cfg.track_step, cfg.batch)
+    seconds = time.perf_counter() - t0
+    causes = [sorted({c.kind for c in Scene(d.spec, d.cfg, d.result, d.now, 0.0).causes}) for d in ref]
+    kinds = [d.spec.kind for d in ref]
+    rows = [judge(d, d, cfg.stuck_s) for d in ref]
+    return Scenes([s.seed for s in specs], kinds, causes,
+                  Drives("expert", rows, aggregate(rows, kinds, causes), ref, seconds))
+
+
+def drive(policy: Policy, world: WorldConfig, sc: Scenes, cfg: ClosedLoopConfig) -> Drives:
+    if isinstance(policy, Expert):
+        return sc.reference
+    specs = [d.spec for d in sc.reference.drives]
+    t0 = time.perf_counter()
+    drives = run(specs, world, policy, cfg.horizon_s, cfg.track_step, cfg.batch)
+    seconds = time.perf_counter() - t0
+    rows = [judge(d, r, cfg.stuck_s) for d, r in zip(drives, sc.reference.drives)]
+    return Drives(policy.name, rows, aggregate(rows, sc.kinds, sc.causes), drives, seconds)
+
+
+def references(world: WorldConfig, sc: Scenes, cfg: ClosedLoopConfig) -> list[Drives]:
+    policies = {"expert": Expert(), "cv": ConstantVelocity()}
+    return [drive(policies[name], world, sc, cfg) for name in cfg.references]
+
+
+def run_metrics(model_drives: Drives, refs: list[Drives], policy: ModelPolicy | None = None) -> dict[str, float]:
+    """What a run logs: its own closed_loop.*, each reference's headline as closed_loop_ref.<policy>.<metric>, and
+    where the time went (scene-seconds per second; the share spent rendering and in the model)."""
+    out = dict(model_drives.metrics)
+    for r in refs:
+        out.update({f"closed_loop_ref.{r.policy}.{m}": r.metrics[f"closed_loop.{m}"] for m in METRICS})
+    driven = sum((d.step - d.now) * d.dt for d in model_drives.drives)
+    out["time.closed_loop_s"] = model_drives.seconds
+    out["time.closed_loop_scene_s_per_s"] = driven / max(model_drives.seconds, 1e-9)
+    if policy is not None:
+        out["time.closed_loop_render_frac"] = policy.render_s / max(model_drives.seconds, 1e-9)
+        out["time.closed_loop_model_frac"] = policy.model_s / max(model_drives.seconds, 1e-9)
+    return out
+
+
+def write_rows(path: Path, sc: Scenes, all_drives: list[Drives]) -> Path:
+    """One row per scene and policy: seed, kind, causes, why it ended, every metric."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["policy", "seed", "kind", "causes", "ended", *METRICS])
+        for dr in all_drives:
+            for seed, kind, causes, d, row in zip(sc.seeds, sc.kinds, sc.causes, dr.drives, dr.rows):
+                w.writerow([dr.policy, seed, kind, "+".join(causes), d.end or "", *(f"{row[m]:.4g}" for m in METRICS)])
+    return path
+
+
+def table(all_drives: list[Drives]) -> str:
+    """The closed-loop table (Markdown): one row per policy, rates for the rules, means for the rest."""
+    head = "| policy | scenes | " + " | ".join(HEADLINE) + " |"
+    lines = [head, "|" + "---|" * (len(HEADLINE) + 2)]
+    for dr in all_drives:
+        m = dr.metrics
+        lines.append(f"| {dr.policy} | {len(dr.rows)} | " + " | ".join(f"{m[f'closed_loop.{k}']:.3f}" for k in HEADLINE) + " |")
+    return "\n".join(lines)

@@ -1,0 +1,221 @@
+"""Closed loop: a policy drives the ego through a test scene while every other agent reacts to where it really is.
+
+From t = 0, every `world.dt_s`: the model's input is rendered from the *simulated* state, the policy plans, and
+the ego follows the plan's waypoint `track_step` steps ahead (an acceleration that reaches its distance along
+the plan, pure pursuit for the curvature), bounded as the expert is bounded (acceleration, jerk, curvature and
+its rate; `Sim._bounded`, `Lateral.bounded`). Every other vehicle keeps its IDM terms, pedestrians their
+crossing logic, lights their schedules. The expert keeps deciding for the ego too, unseen: what would bind it
+tells the rules whether the road ahead is free. Drives run in lockstep, so a model plans for all of them in
+one batch.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from ablate.raster.render import to_ego_frame
+from ablate.world.config import WorldConfig
+from ablate.world.geometry import box_corners, convex_overlap, points_in_polygon
+from ablate.world.map import LIGHT_STATES
+from ablate.world.scene import Scene
+from ablate.world.sim import Sim, SimResult
+from ablate.world.spec import ScenarioSpec
+
+
+class Policy(Protocol):
+    """Plans for many drives at once: per drive, K waypoints (K, 2) in its ego frame, or None to let the
+    world's expert drive that step."""
+
+    name: str
+
+    def plan(self, drives: list["Drive"]) -> list[np.ndarray | None]: ...
+
+
+@dataclass
+class Track:
+    """Follows one plan for one step: the waypoint `k` steps ahead (ego frame, metres) is reached in k * dt."""
+
+    plan: np.ndarray  # (K, 2)
+    k: int
+    dt: float
+
+    def command(self, pose: np.ndarray, v: float) -> tuple[float, float]:
+        x, y = (float(c) for c in self.plan[self.k - 1])
+        t = self.k * self.dt
+        dist = math.copysign(math.hypot(x, y), x)  # along the plan, not the chord's projection
+        accel = 2.0 * (dist - v * t) / t**2
+        d2 = x * x + y * y
+        kappa = 2.0 * y / d2 if x > 0.5 else 0.0  # pure pursuit; a plan to stand still keeps the wheel straight
+        return accel, kappa
+
+
+class Drive(Sim):
+    """One scene driven closed loop: the warm-up and the past are the expert's, then a policy drives."""
+
+    def __init__(self, spec: ScenarioSpec, cfg: WorldConfig, horizon_s: float, track_step: int = 2) -> None:
+        super().__init__(spec, cfg, horizon_s)
+        T, n = len(self.times), len(self.agents)
+        self.track_step = min(track_step, cfg.future_steps)
+        self.tracks = np.zeros((n, T, 4))
+        self.ego_s_track = np.zeros(T)
+        lights = list(self.m.lights.values())
+        self._lights = lights
+        self.light_states = np.zeros((len(lights), T), dtype=np.int8)
+        self.binding: list[list[tuple[str, int]]] = []
+        self.crossing = {k: np.zeros(T, dtype=bool) for k in self.ped_s}  # pedestrians on their crosswalk
+        self.result = SimResult(self.times, self.now, np.array([a.id for a in self.agents]),
+                                [a.type for a in self.agents], np.array([[a.length_m, a.width_m] for a in self.agents]),
+                                self.tracks, [l.id for l in lights], self.light_states, self.binding, self.ego.path,
+                                self.ego_s_track)
+        self._drivable = self.m.drivable_polygons()
+        self.end: str | None = None  # why the drive ended early: "collision" or "offroad"
+        self.step = 0
+        self.lateral.d = float(self.nudges.d_ref(self.ego.s)[0])
+        self._poses_now = self._record()
+        while self.step < self.now:  # the warm-up and the past: the expert's
+            self.act(None)
+
+    @property
+    def done(self) -> bool:
+        return self.end is not None or self.step == len(self.times) - 1
+
+    def view(self) -> Scene:
+        """The scene as simulated so far, at the current step (its future frames are not there yet)."""
+        return Scene(self.spec, self.cfg, self.result, self.step, 0.0)
+
+    def act(self, plan: np.ndarray | None) -> None:
+        """Everyone moves one step; the ego follows `plan` (None: the expert drives)."""
+        control = None if plan is None else Track(np.asarray(plan, dtype=np.float64), self.track_step, self.dt)
+        self.binding.append(self._move(float(self.times[self.step]), self._poses_now, control))
+        self.step += 1
+        self._poses_now = self._record()
+        if self.step > self.now and self.end is None:
+            self.end = self._ended()
+
+    def _record(self) -> np.ndarray:
+        step, t = self.step, float(self.times[self.step])
+        poses, self.ego_s_track[step] = self._observe(step, t)
+        self.tracks[:, step] = poses
+        for k, light in enumerate(self._lights):
+            self.light_states[k, step] = LIGHT_STATES.index(light.state(t))
+        for k in self.ped_s:
+            self.crossing[k][step] = self.ped_crossing.get(k) == "cross"
+        return poses
+
+    def _ended(self) -> str | None:
+        ego = ego_box(self.tracks[0, self.step], self.result.dims[0])
+        others = box_corners(*self.tracks[1:, self.step, :3].T, self.result.dims[1:, 0], self.result.dims[1:, 1])
+        if len(others) and convex_overlap(ego[None], others).any():
+            return "collision"
+        if not on_drivable(ego_box(self.tracks[0, self.step], self.result.dims[0] - 2 * OFFROAD_TOL_M),
+                           self._drivable).all():
+            return "offroad"
+        return None
+
+
+OFFROAD_TOL_M = 0.1  # a corner this close to the road's edge is on it (the lanes' polygons are chords of curves)
+
+
+def ego_box(pose: np.ndarray, dims: np.ndarray) -> np.ndarray:
+    return box_corners(pose[0], pose[1], pose[2], dims[0], dims[1])
+
+
+def on_drivable(pts: np.ndarray, polygons: list[np.ndarray]) -> np.ndarray:
+    """Which points lie on the drivable area (the union of lanes and junction areas)."""
+    inside = np.zeros(len(pts), dtype=bool)
+    for poly in polygons:
+        inside |= points_in_polygon(pts, poly)
+    return inside
+
+
+# ---- policies -----------------------------------------------------------------------------------------------
+class Expert:
+    """The world's expert: the upper reference (it defines the rules)."""
+
+    name = "expert"
+
+    def plan(self, drives: list[Drive]) -> list[np.ndarray | None]:
+        return [None] * len(drives)
+
+
+class ConstantVelocity:
+    """Keep the current speed and heading: the floor (`metrics.constant_velocity` in closed loop)."""
+
+    name = "cv"
+
+    def plan(self, drives: list[Drive]) -> list[np.ndarray | None]:
+        out: list[np.ndarray | None] = []
+        for d in drives:
+            v, K = float(d.tracks[0, d.step, 3]), d.cfg.future_steps
+            t = d.dt * np.arange(1, K + 1)
+            out.append(np.stack([v * t, np.zeros(K)], 1))
+        return out
+
+
+class Replay:
+    """Replays a fixed world-frame ego track as plans (hand-made trajectories; the expert's own open loop)."""
+
+    name = "replay"
+
+    def __init__(self, tracks: dict[tuple[int, str], np.ndarray]) -> None:
+        self.tracks = tracks  # (scene seed, kind) -> (T, 4) world x, y, yaw, v on the drive's time grid
+
+    def plan(self, drives: list[Drive]) -> list[np.ndarray | None]:
+        out: list[np.ndarray | None] = []
+        for d in drives:
+            track, K = self.tracks[d.spec.seed, d.spec.kind], d.cfg.future_steps
+            future = track[d.step + 1 : d.step + 1 + K]
+            future = np.concatenate([future, np.repeat(track[-1:], K - len(future), 0)]) if len(future) < K else future
+            out.append(to_ego_frame(d.tracks[0, d.step], future)[:, :2])
+        return out
+
+
+class ModelPolicy:
+    """A trained model: the input rendered from the simulated state, one batched forward pass per step."""
+
+    def __init__(self, name: str, model, raster, channels_last: bool = False) -> None:
+        self.name, self.model, self.raster, self.channels_last = name, model.eval(), raster, channels_last
+        self.attention: list[np.ndarray | None] = []  # the last step's attention per drive, (h, w), if any
+        self.render_s = self.model_s = 0.0
+
+    def plan(self, drives: list[Drive]) -> list[np.ndarray | None]:
+        import torch
+
+        from ablate.raster.render import Renderer
+
+        t0 = time.perf_counter()
+        rasters = [Renderer(d.view(), self.raster).render(targets=False) for d in drives]
+        x = torch.from_numpy(np.stack([r.inputs for r in rasters]))
+        v = torch.tensor([float(r.ego_past[-1, 3]) for r in rasters], dtype=torch.float32)
+        if self.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
+        t1 = time.perf_counter()
+        with torch.no_grad():
+            out = self.model(x, v)
+        att = out.attention
+        self.attention = [None] * len(drives) if att is None else list(att.float().numpy())
+        plans = list(out.waypoints.float().numpy())
+        self.render_s, self.model_s = self.render_s + t1 - t0, self.model_s + time.perf_counter() - t1
+        return plans
+
+
+def run(specs: list[ScenarioSpec], cfg: WorldConfig, policy: Policy, horizon_s: float, track_step: int = 2,
+        batch: int = 32, on_step=None) -> list[Drive]:
+    """Drive every scene to its horizon (or its early end), `batch` scenes in lockstep. `on_step(drives)`, where
+    given, sees each batch before every policy step (attention over a drive reads it)."""
+    out: list[Drive] = []
+    for i in range(0, len(specs), batch):
+        drives = [Drive(s, cfg, horizon_s, track_step) for s in specs[i : i + batch]]
+        while live := [d for d in drives if not d.done]:
+            plans = policy.plan(live)
+            if on_step is not None:
+                on_step(live, policy)
+            for d, p in zip(live, plans):
+                d.act(p)
+        out += drives
+    return out

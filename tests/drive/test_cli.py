@@ -1,0 +1,77 @@
+"""`ablate-drive`: the references' table, a trained run rebuilt from its logged config and checkpoint and its
+closed-loop metrics logged to it, and one line for each bad input."""
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from ablate.checkpoint import save_checkpoint
+from ablate.config import load
+from ablate.drive.cli import main
+from ablate.models import build_model
+from ablate.tracking import TrackingConfig, job_run, open_store
+
+SMALL = ["model/feature_net=debug", "data.test.n=8"]
+
+
+def drive(capsys, *argv):
+    with pytest.raises(SystemExit) as stop:
+        main(list(argv))
+        raise SystemExit(0)
+    out = capsys.readouterr()
+    return stop.value.code, out.out, out.err
+
+
+def logged_run(root, variant: str, weights_of: str | None = None) -> str:
+    """A FINISHED run as a job leaves it: its config.yaml and checkpoint/model.pt (of `weights_of`'s model)."""
+    store = open_store(TrackingConfig(root=str(root)))
+    app = load([f"variant={variant}", *SMALL])
+    other = load([f"variant={weights_of or variant}", *SMALL])
+    ckpt = root / "model.pt"
+    torch.manual_seed(0)
+    save_checkpoint(build_model(other.model, other.raster, other.world), ckpt)
+    with job_run(store, f"{variant}-seed0", {"ablate.variant": variant}) as run:
+        run.log_text(OmegaConf.to_yaml(OmegaConf.structured(app)), "config.yaml")
+        run.log_artifact(ckpt, "checkpoint")
+    return run.run_id
+
+
+def test_the_references_drive_and_print_their_table(capsys, tmp_path):
+    rc, out, err = drive(capsys, "--policy", "cv", "--scenes", "6", "--horizon", "3", f"tracking.root={tmp_path}")
+    assert rc == 0, err
+    rows = {line.split("|")[1].strip(): line for line in out.splitlines() if line.startswith("| ") and "policy" not in line}
+    assert set(rows) == {"expert", "cv"}
+    assert rows["expert"].split("|")[4].strip() == "0.000"  # no at-fault collision
+    assert (tmp_path / "drive" / "cv" / "scenes.csv").read_text().count("\n") == 1 + 2 * 6
+
+
+def test_a_trained_run_drives_and_its_metrics_are_logged_to_it(capsys, tmp_path):
+    run_id = logged_run(tmp_path, "F")
+    rc, out, err = drive(capsys, "--policy", run_id, "--scenes", "3", "--horizon", "2", f"tracking.root={tmp_path}")
+    assert rc == 0, err
+    assert "| F | 3 |" in out
+    store = open_store(TrackingConfig(root=str(tmp_path)))
+    m = store.client.get_run(run_id).data.metrics
+    assert {"closed_loop.score", "closed_loop.collision_at_fault", "closed_loop_ref.expert.score",
+            "closed_loop_ref.cv.score", "time.closed_loop_scene_s_per_s"} <= set(m)
+    assert m["closed_loop_ref.expert.collision_at_fault"] == 0.0
+    assert "closed_loop/scenes.csv" in {a.path for a in store.client.list_artifacts(run_id, "closed_loop")}
+
+
+@pytest.mark.parametrize("case, want", [
+    ("unknown", "no run deadbeef in"),
+    ("zero", "closed_loop.scenes must be >= 1, got 0"),
+    ("too_many", "exceeds the test split's 8 scenes"),
+    ("mismatch", "checkpoint does not fit the model its config builds"),
+    ("parent", "has no FINISHED trained child"),
+])
+def test_bad_input_gets_one_line_and_exit_2(capsys, tmp_path, case, want):
+    root = f"tracking.root={tmp_path}"
+    argv = {"unknown": ["--policy", "deadbeef", root],
+            "zero": ["--policy", "cv", "--scenes", "0", root],
+            "too_many": ["--policy", "expert", "--scenes", "9", "data.test.n=8", root],
+            "mismatch": ["--policy", logged_run(tmp_path, "A", weights_of="F") if case == "mismatch" else "", "--scenes", "2", root],
+            "parent": ["--parent", "feedface", root]}[case]
+    rc, out, err = drive(capsys, *argv)
+    last = err.strip().splitlines()[-1]  # (MLflow logs its store's creation above it)
+    assert rc == 2 and last.startswith("ablate-drive: ") and want in last, err

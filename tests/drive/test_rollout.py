@@ -1,0 +1,92 @@
+"""The closed-loop rollout: the expert reproduces its open loop exactly, a plan is followed within the expert's
+bounds, the other agents react to where the ego really is, and lockstep batching changes nothing."""
+
+import numpy as np
+
+from ablate.drive.rollout import ConstantVelocity, Expert, Replay, run
+from ablate.world import KINDS, WorldConfig
+from ablate.world.scenarios import build_spec
+from ablate.world.sim import simulate
+
+CFG = WorldConfig()
+HORIZON_S = 8.0
+
+
+def specs(n_per_kind: int = 1, first: int = 0):
+    return [build_spec(first + i, CFG, kind) for kind in KINDS for i in range(n_per_kind)]
+
+
+def test_the_expert_in_closed_loop_is_its_open_loop_exactly():
+    sp = specs()
+    for spec, d in zip(sp, run(sp, CFG, Expert(), HORIZON_S)):
+        open_loop = simulate(spec, CFG, HORIZON_S - CFG.horizon_s)  # its run covers the same time grid
+        assert d.end is None and d.step == len(d.times) - 1, (spec.kind, d.end)
+        assert np.array_equal(open_loop.tracks[:, : d.step + 1], d.tracks[:, : d.step + 1]), spec.kind
+        assert open_loop.binding[: d.step] == d.binding, spec.kind
+
+
+def test_the_expert_s_own_track_as_plans_is_followed_closely():
+    """Replaying the expert's drive as plans, through the controller and the bounds: within half a metre."""
+    sp = specs()
+    expert = run(sp, CFG, Expert(), HORIZON_S)
+    replay = run(sp, CFG, Replay({(d.spec.seed, d.spec.kind): d.tracks[0] for d in expert}), HORIZON_S)
+    for e, r in zip(expert, replay):
+        err = np.linalg.norm(e.tracks[0, e.now : r.step + 1, :2] - r.tracks[0, r.now : r.step + 1, :2], axis=1)
+        assert r.end is None and err.max() < 0.5, (e.spec.kind, r.end, err.max())
+
+
+class Wants:
+    """A policy that asks for the same plan every step."""
+
+    name = "wants"
+
+    def __init__(self, plan):
+        self.plan_ = np.asarray(plan, dtype=np.float64)
+
+    def plan(self, drives):
+        return [self.plan_] * len(drives)
+
+
+def test_a_plan_beyond_the_vehicle_s_bounds_is_driven_within_them():
+    K = CFG.future_steps
+    leap = Wants(np.stack([60.0 * np.arange(1, K + 1), 25.0 * np.arange(1, K + 1)], 1))  # far ahead, hard left
+    e = CFG.expert
+    for d in run(specs(first=3)[:3], CFG, leap, 3.0):
+        ego = d.tracks[0, d.now : d.step + 1]
+        a = np.diff(ego[:, 3]) / CFG.dt_s
+        assert a.max() <= e.accel_max_mps2 + 1e-9 and (np.abs(np.diff(a)) / CFG.dt_s <= e.jerk_max_mps3 + 1e-6).all()
+        dist = np.maximum(ego[:-1, 3] * CFG.dt_s, 1e-3)
+        kappa = np.diff(np.unwrap(ego[:, 2])) / dist
+        assert (np.abs(kappa[ego[:-1, 3] > 1.0]) <= e.curvature_max_1pm + 0.02).all()
+
+
+def _starts(drive, k):
+    """When pedestrian k steps onto its crosswalk after t = 0 (s), or None."""
+    c = drive.crossing[k][drive.now :]
+    return float(np.argmax(c)) * drive.dt if c.any() else None
+
+
+def test_pedestrians_waiting_for_the_ego_cross_sooner_when_it_stops_sooner():
+    """A pedestrian waits while a vehicle is committed to their crosswalk. An ego that brakes to a stop from t = 0
+    (where the expert drove on) never makes them wait longer, and in some scene lets them go sooner."""
+    stop = Wants(np.zeros((CFG.future_steps, 2)))
+    sooner = 0
+    for seed in range(60):
+        spec = build_spec(seed, CFG, "crosswalk")
+        peds = [k for k, a in enumerate(spec.agents, start=1) if a.crosswalk is not None and (a.want_cross_at_s or 0) > 0.2]
+        if not peds:
+            continue
+        expert, stopped = run([spec], CFG, Expert(), HORIZON_S)[0], run([spec], CFG, stop, HORIZON_S)[0]
+        for k in peds:
+            te, ts = _starts(expert, k), _starts(stopped, k)
+            assert ts is not None and (te is None or ts <= te), (seed, te, ts)
+            sooner += te is None or ts < te
+    assert sooner > 0
+
+
+def test_lockstep_batches_drive_exactly_as_one_scene_at_a_time():
+    sp = specs()[:5]
+    alone = run(sp, CFG, ConstantVelocity(), HORIZON_S, batch=1)
+    together = run(sp, CFG, ConstantVelocity(), HORIZON_S, batch=5)
+    for a, b in zip(alone, together):
+        assert a.end == b.end and np.array_equal(a.tracks, b.tracks)
