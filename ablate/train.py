@@ -140,30 +140,32 @@ def _train(app, out_dir: Path, run, multirun: bool) -> dict[str, float]:
     if run is None:
         return final
     run.log_artifact(ckpt, "checkpoint")
-    write_samples(out_dir / SAMPLES_FILE, samples)
-    run.log_artifact(out_dir / SAMPLES_FILE, "samples")  # per-sample test metrics: the claims pair them by scene
     if app.interpret.enabled and app.model.attention != "none":
         final.update(_interpret(run, model.cpu(), app, ds["test"], out_dir / "interpret"))
     if app.closed_loop.enabled:
-        final.update(_closed_loop(run, model.cpu(), app, out_dir / "closed_loop"))
+        final.update(_closed_loop(run, model.cpu(), app, out_dir / "closed_loop", samples))
+    write_samples(out_dir / SAMPLES_FILE, samples)
+    run.log_artifact(out_dir / SAMPLES_FILE, "samples")  # per-sample test metrics: the claims pair them by scene
     return final
 
 
-def _closed_loop(run, model, app, out: Path) -> dict[str, float]:
+def _closed_loop(run, model, app, out: Path, samples: dict) -> dict[str, float]:
     """Drive the trained model closed loop (ablate/drive/); like the interpretability pass, after the checkpoint
-    and the metrics are safe: a failure is logged on the run (tag ablate.closed_loop_error) and it stays FINISHED."""
+    and the metrics are safe: a failure is logged on the run (tag ablate.closed_loop_error) and it stays FINISHED.
+    The per-scene values join `samples` (closed_loop_<metric>), for the claims' paired tests."""
     import traceback
 
     from ablate.drive.cli import drive_run
 
     try:
-        text, metrics, csv = drive_run(run.store.client.get_run(run.run_id).data.tags.get("ablate.variant", "model"),
-                                       app, model, app.closed_loop, out)
+        name = run.store.client.get_run(run.run_id).data.tags.get("ablate.variant", "model")
+        text, metrics, csv, per_scene = drive_run(name, app, model, app.closed_loop, out)
     except Exception as err:
         log.exception("the closed-loop pass failed: %s", err)
         run.set_tag("ablate.closed_loop_error", f"{err.__class__.__name__}: {err}"[:5000])
         run.log_text("".join(traceback.format_exception(err)), "closed_loop_traceback.txt")
         return {}
+    samples.update(per_scene)
     log.info("closed loop:\n%s", text)
     run.log_metrics(metrics, app.trainer.steps)
     run.log_artifact(csv, "closed_loop")

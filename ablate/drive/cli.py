@@ -17,6 +17,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 log = logging.getLogger("ablate.drive")
 
 
@@ -60,20 +62,23 @@ def load_run(store, run_id: str):
     return app, model
 
 
-def drive_run(name: str, app, model, cl, out: Path) -> tuple[str, dict[str, float], Path]:
-    """Drive one trained model in its own test world, with the references. -> (table, metrics, scenes.csv)"""
+def drive_run(name: str, app, model, cl, out: Path):
+    """Drive one trained model in its own test world, with the references.
+    -> (table, metrics, scenes.csv, per-scene arrays closed_loop_<metric> for the claims' paired tests)"""
     from ablate.data.cache import split_world
     from ablate.drive import evaluate
     from ablate.drive.rollout import ModelPolicy
+    from ablate.drive.rules import METRICS
 
     world = split_world(app.world, app.data, "test")
     sc = evaluate.scenes(world, app.data.test.seed_start, cl)
     refs = evaluate.references(world, sc, cl)
-    policy = ModelPolicy(name, model.cpu(), app.raster)
+    policy = ModelPolicy(name, model.cpu(), app.raster, channels_last=app.trainer.channels_last)
     mine = evaluate.drive(policy, world, sc, cl)
     metrics = evaluate.run_metrics(mine, refs, policy)
     csv = evaluate.write_rows(out / "scenes.csv", sc, [*refs, mine])
-    return evaluate.table([*refs, mine]), metrics, csv
+    per_scene = {f"closed_loop_{m}": np.array([r[m] for r in mine.rows], np.float32) for m in METRICS}
+    return evaluate.table([*refs, mine]), metrics, csv, per_scene
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -141,7 +146,7 @@ def _main(a) -> str:
             raise DriveError(f"--scenes {cl_r.scenes} exceeds run {run_id}'s test split ({app_r.data.test.n} scenes); "
                              f"give at most {app_r.data.test.n}")
         run = store.client.get_run(run_id)
-        text, metrics, csv = drive_run(run.data.tags.get("ablate.variant", "model"), app_r, model, cl_r,
+        text, metrics, csv, _ = drive_run(run.data.tags.get("ablate.variant", "model"), app_r, model, cl_r,
                                        Path(a.out or root / "drive" / run_id))
         tracker = RunTracker(store, run_id, flush_every=1000)
         tracker.log_metrics(metrics, app_r.trainer.steps)

@@ -179,6 +179,12 @@ class ModelPolicy:
     """A trained model: the input rendered from the simulated state, one batched forward pass per step."""
 
     def __init__(self, name: str, model, raster, channels_last: bool = False) -> None:
+        """`channels_last`: the layout the CPU default trains in (only the backward pass of some convolutions
+        crashes under it on the CPU, `engine.channels_last_hazards`: inference is safe)."""
+        import torch
+
+        if channels_last:
+            model = model.to(memory_format=torch.channels_last)
         self.name, self.model, self.raster, self.channels_last = name, model.eval(), raster, channels_last
         self.attention: list[np.ndarray | None] = []  # the last step's attention per drive, (h, w), if any
         self.render_s = self.model_s = 0.0
@@ -195,7 +201,7 @@ class ModelPolicy:
         if self.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
         t1 = time.perf_counter()
-        with torch.no_grad():
+        with torch.inference_mode():
             out = self.model(x, v)
         att = out.attention
         self.attention = [None] * len(drives) if att is None else list(att.float().numpy())

@@ -77,8 +77,8 @@ def load_config(path: Path) -> ClaimsConfig:
     return ClaimsConfig(raw.get("alpha", 0.05), raw.get("min_seeds", 3), [Claim(**c) for c in raw["claims"]])
 
 
-def _mask(samples: dict[str, np.ndarray], where: str | None, kinds: tuple[str, ...]) -> np.ndarray:
-    n = len(samples["ade"])
+def _mask(samples: dict[str, np.ndarray], where: str | None, kinds: tuple[str, ...], n: int) -> np.ndarray:
+    """Which of a metric's n values count (closed-loop metrics have one per driven scene, not per test sample)."""
     if where is None:
         return np.ones(n, bool)
     if where in ("nonroad", "decision"):
@@ -103,7 +103,7 @@ def paired_effects(runs: dict[str, dict[int, dict[str, np.ndarray]]], c: Claim,
             raise ValueError(f"claims: {c.a} and {c.b} seed {s} were tested on different splits "
                              f"({len(xa[c.metric])} vs {len(xb[c.metric])} samples); compare runs of one sweep")
         d = xa[c.metric].astype(float) - xb[c.metric].astype(float)
-        ok = np.isfinite(d) & _mask(xa, c.where, kinds)
+        ok = np.isfinite(d) & _mask(xa, c.where, kinds, len(d))
         if ok.any():
             effects.append(float(d[ok].mean()))
             scenes.append(int(ok.sum()))

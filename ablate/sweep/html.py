@@ -15,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ablate.sweep.table import METRICS, Report, best, by_kind, columns, diagnostics
+from ablate.sweep.table import METRICS, Report, best, by_kind, closed_loop, columns, diagnostics
 
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 1.5em; color: #222; }
@@ -189,6 +189,8 @@ def write_html(store, rep: Report, parent_id: str, out: Path) -> Path:
             markdown_html(diagnostics(rep)) if rep.diagnostics else "<p class='note'>no diagnostics.</p>",
             "<h2>Per scenario kind: ADE / CV, and attention on the true cause (lift (hit rate))</h2>",
             markdown_html(by_kind(rep)) if rep.kinds else "<p class='note'>no per-kind metrics.</p>",
+            "<h2>Closed loop: each variant drives the test scenes, the world reacts</h2>",
+            markdown_html(closed_loop(rep)) if rep.closed else "<p class='note'>no closed-loop drives (closed_loop.enabled).</p>",
             "<h2>Claims of the paper (and ours)</h2>",
             markdown_html(rep.claims) if rep.claims else "<p class='note'>claims need two or more variants.</p>",
             "<h2>Fig. 6</h2>" + (_img(fig6, "fig6") if fig6 and fig6.exists() else "<p class='note'>no finished runs.</p>"),

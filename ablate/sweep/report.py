@@ -10,7 +10,7 @@ import math
 import sys
 from pathlib import Path
 
-from ablate.sweep.table import METRICS, Report, best, by_kind, collect, columns, diagnostics
+from ablate.sweep.table import METRICS, Report, best, by_kind, closed_loop, collect, columns, diagnostics
 
 
 def markdown(rep: Report) -> str:
@@ -38,6 +38,8 @@ def markdown(rep: Report) -> str:
         text += "\n\n" + diagnostics(rep)
     if rep.kinds:
         text += "\n\n" + by_kind(rep)
+    if rep.closed:
+        text += "\n\n" + closed_loop(rep)
     if rep.claims:
         text += "\n\nclaims of the paper (and ours), test split\n\n" + rep.claims
     if rep.failed:
@@ -54,7 +56,7 @@ def to_csv(rep: Report) -> str:
             c, base = cells[k], rep.rows.get("A", {}).get(k)
             delta = c.mean - base.mean if base is not None and base.n and c.n else float("nan")
             w.writerow([v, k, c.n, c.mean, c.std, c.ci95, delta, int(v in best(rep, k))])
-    for group in (rep.kinds, rep.diagnostics):
+    for group in (rep.kinds, rep.diagnostics, {w: {f"closed_loop.{k}": c for k, c in cells.items()} for w, cells in rep.closed.items()}):
         for v, cells in sorted(group.items()):
             for k, c in sorted(cells.items()):
                 w.writerow([v, k, c.n, c.mean, c.std, c.ci95, float("nan"), 0])

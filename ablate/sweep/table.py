@@ -20,6 +20,9 @@ METRICS = {
     "test.collision_m2": ("collision (m²)", True),
     "test.collision_rate": ("collision rate", True),
     "test.offroad_rate": ("off-road rate", True),
+    "closed_loop.score": ("closed-loop score", False),
+    "closed_loop.collision_at_fault": ("CL at-fault collision", True),
+    "closed_loop.progress": ("CL progress", False),
     "test.entropy": ("S(α)", True),
     "test.entropy_norm": ("S/log l", True),
     "test.cause_mass": ("mass on cause", False),
@@ -47,6 +50,11 @@ DIAGNOSTICS = {
     "test.decision_share": "decision share",
 }
 PER_STEP = re.compile(r"test\.(ade|cv_ade|top1)_k\d+")  # in the CSV
+# the closed-loop table: the rules as rates over scenes, progress and score as means (ablate/drive/rules.py)
+CLOSED_LOOP = {"score": "score", "collision_at_fault": "at-fault collision", "offroad": "off-road",
+               "red_light": "red light", "stop_sign": "stop sign", "crosswalk_yield": "crosswalk", "speeding": "speeding",
+               "stuck": "stuck", "progress": "progress", "ttc_min_s": "min TTC (s)", "jerk_max": "max jerk"}
+REFERENCES = ("expert", "cv")  # driven beside every run: closed_loop_ref.<policy>.<metric>
 # also reported per scenario kind: test.cause_lift.<kind>; "nonroad": every sample whose cause is not the road
 BY_KIND = ("test.cause_lift", "test.cause_hit", "test.ade_ratio")
 
@@ -85,6 +93,7 @@ class Report:
     runs: list[dict]  # every child run: name, variant, seed, status
     kinds: dict[str, dict[str, Cell]] = field(default_factory=dict)  # variant -> "test.cause_lift.<kind>" -> cell
     diagnostics: dict[str, dict[str, Cell]] = field(default_factory=dict)  # variant -> DIAGNOSTICS key -> cell
+    closed: dict[str, dict[str, Cell]] = field(default_factory=dict)  # variant or reference -> CLOSED_LOOP key -> cell
     claims: str = ""  # the claims table (Markdown), when the sweep has the variants and their samples
     markdown: str = ""
     paths: dict[str, Path] = field(default_factory=dict)
@@ -99,6 +108,7 @@ def collect(store, parent_id: str) -> Report:
     rows: dict[str, dict[str, Cell]] = {}
     kinds: dict[str, dict[str, Cell]] = {}
     diags: dict[str, dict[str, Cell]] = {}
+    closed: dict[str, dict[str, Cell]] = {}
     info = []
     for r in sorted(runs, key=lambda r: (r.data.tags.get("ablate.variant", ""), r.data.tags.get("ablate.seed", ""))):
         v = r.data.tags.get("ablate.variant", "?")
@@ -117,7 +127,12 @@ def collect(store, parent_id: str) -> Report:
                 kinds.setdefault(v, {}).setdefault(k, Cell([])).values.append(x)
             if (k in DIAGNOSTICS or PER_STEP.fullmatch(k)) and math.isfinite(x):
                 diags.setdefault(v, {}).setdefault(k, Cell([])).values.append(x)
-    return Report(rows, info, kinds, diags)
+            who, m = v, k.removeprefix("closed_loop.")  # the run's own drive; its references' are prefixed
+            if k.startswith("closed_loop_ref."):
+                who, _, m = k.removeprefix("closed_loop_ref.").partition(".")
+            if k.startswith(("closed_loop.", "closed_loop_ref.")) and m in CLOSED_LOOP and math.isfinite(x):
+                closed.setdefault(who, {}).setdefault(m, Cell([])).values.append(x)
+    return Report(rows, info, kinds, diags, closed)
 
 
 def columns(rep: Report) -> list[str]:
@@ -173,4 +188,16 @@ def by_kind(rep: Report) -> str:
                 lift, hit = cells.get(f"test.cause_lift.{kind}"), cells.get(f"test.cause_hit.{kind}")
                 parts.append(f"{lift.mean:.2f} ({hit.mean:.2f})" if lift and hit else "–")
             out.append(f"| {v} | " + " | ".join(parts) + " |")
+    return "\n".join(out)
+
+
+def closed_loop(rep: Report) -> str:
+    """The closed-loop table: the references (every run drove them on its own test scenes: their mean) first."""
+    order = [w for w in REFERENCES if w in rep.closed] + sorted(w for w in rep.closed if w not in REFERENCES)
+    out = ["closed loop, the first test scenes driven for closed_loop.horizon_s (ablate/drive/): rates of the rules "
+           "over scenes, means of the rest; the score's formula is in ablate/drive/rules.py", "",
+           "| policy | " + " | ".join(CLOSED_LOOP.values()) + " |", "|---|" + "---|" * len(CLOSED_LOOP)]
+    for w in order:
+        name = {"expert": "expert (reference)", "cv": "constant velocity (reference)"}.get(w, w)
+        out.append(f"| {name} | " + " | ".join(fmt(rep.closed[w].get(k)) for k in CLOSED_LOOP) + " |")
     return "\n".join(out)

@@ -25,3 +25,6 @@ claims:
   # ours: attention on the true cause, over samples whose cause is not the road itself
   - {claim: "F's attention lies on the cause more than B's (lift, causes other than the road)", metric: cause_lift, a: F, b: B, kind: greater, where: nonroad}
   - {claim: "F's attention peak hits the cause more often than B's (causes other than the road)", metric: cause_hit, a: F, b: B, kind: greater, where: nonroad}
+  # closed loop (ablate/drive/): per driven test scene, paired by scene; the score is higher-better
+  - {claim: "F drives no worse than A in closed loop (score, margin 0.05)", metric: closed_loop_score, a: A, b: F, kind: noninferior, margin: 0.05}
+  - {claim: "F collides at fault no more often than A in closed loop (margin 0.02)", metric: closed_loop_collision_at_fault, a: F, b: A, kind: noninferior, margin: 0.02}

@@ -8,7 +8,7 @@ import pytest
 
 from ablate.sweep.html import markdown_html
 from ablate.sweep.report import markdown, to_csv, to_latex
-from ablate.sweep.table import METRICS, Cell, Report, best, by_kind, diagnostics, t95
+from ablate.sweep.table import CLOSED_LOOP, METRICS, Cell, Report, best, by_kind, closed_loop, collect, diagnostics, t95
 
 
 def report():
@@ -96,3 +96,25 @@ def test_the_sweep_command_is_rerunnable_from_another_clone():
     cmd = _command(SimpleNamespace(data=SimpleNamespace(tags=tags)))
     # inside the checkout: relative; a location elsewhere: left out; any other absolute value: kept as it is
     assert cmd == "ablate-train experiment=ablation tracking.root=runs/abl model.feature_net.width=32 interpret.out=/mnt/x"
+
+
+def test_the_closed_loop_table_puts_the_references_first_and_reads_the_runs_own_keys(tmp_path):
+    """Collected from a real store: a run's closed_loop.<metric> are its own, closed_loop_ref.<policy>.<metric> its
+    references'; per-kind keys (closed_loop.<metric>.<kind>) stay out of the table."""
+    from ablate.tracking import TrackingConfig, end_run, job_run, open_store, start_parent
+
+    store = open_store(TrackingConfig(root=str(tmp_path)))
+    parent = start_parent(store, "sweep", {})
+    for seed, score in ((0, 0.5), (1, 0.7)):
+        with job_run(store, f"F-seed{seed}", {"ablate.variant": "F", "ablate.seed": str(seed)}, parent) as run:
+            run.log_metrics({"closed_loop.score": score, "closed_loop.score.cruise": 0.9, "closed_loop_ref.expert.score": 0.96,
+                             "closed_loop_ref.cv.score": 0.3 + seed / 10, "test.ade": 1.0}, 3)
+    end_run(store, parent)
+    rep = collect(store, parent)
+    assert set(rep.closed) == {"F", "expert", "cv"} and set(rep.closed["F"]) == {"score"}
+    table = closed_loop(rep)
+    lines = [ln for ln in table.splitlines() if ln.startswith("| ") and "policy" not in ln]
+    assert [ln.split("|")[1].strip() for ln in lines] == ["expert (reference)", "constant velocity (reference)", "F"]
+    score = list(CLOSED_LOOP).index("score") + 2
+    assert [ln.split("|")[score].strip() for ln in lines] == ["0.960", "0.350", "0.600"]
+    assert "closed loop" in markdown(rep) and rep.rows["F"]["closed_loop.score"].mean == 0.6
