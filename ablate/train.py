@@ -168,7 +168,7 @@ def _closed_loop(run, model, app, out: Path, samples: dict) -> dict[str, float]:
     samples.update(per_scene)
     log.info("closed loop:\n%s", text)
     run.log_metrics(metrics, app.trainer.steps)
-    run.log_artifact(csv, "closed_loop")
+    run.log_artifacts(csv, "closed_loop")
     return metrics
 
 

@@ -64,9 +64,11 @@ def load_run(store, run_id: str):
 
 def drive_run(name: str, app, model, cl, out: Path):
     """Drive one trained model in its own test world, with the references.
-    -> (table, metrics, scenes.csv, per-scene arrays closed_loop_<metric> for the claims' paired tests)"""
+    -> (table, metrics, the folder written (scenes.csv, attention.csv), per-scene arrays closed_loop_<metric> for
+    the claims' paired tests)"""
     from ablate.data.cache import split_world
     from ablate.drive import evaluate
+    from ablate.drive.causes import AttentionOverDrive
     from ablate.drive.rollout import ModelPolicy
     from ablate.drive.rules import METRICS
 
@@ -74,11 +76,27 @@ def drive_run(name: str, app, model, cl, out: Path):
     sc = evaluate.scenes(world, app.data.test.seed_start, cl)
     refs = evaluate.references(world, sc, cl)
     policy = ModelPolicy(name, model.cpu(), app.raster, channels_last=app.trainer.channels_last)
-    mine = evaluate.drive(policy, world, sc, cl)
+    hook = AttentionOverDrive(app.raster, model.grid.stride) if app.model.attention != "none" else None
+    mine = evaluate.drive(policy, world, sc, cl, on_step=hook)
     metrics = evaluate.run_metrics(mine, refs, policy)
     csv = evaluate.write_rows(out / "scenes.csv", sc, [*refs, mine])
+    if hook is not None:
+        metrics.update(hook.metrics())
+        write_dicts(out / "attention.csv", hook.steps)
+    if cl.counterfactuals:
+        metrics.update(evaluate.counterfactuals(policy, world, sc, mine, cl, hook, app.raster, model.grid.stride))
     per_scene = {f"closed_loop_{m}": np.array([r[m] for r in mine.rows], np.float32) for m in METRICS}
-    return evaluate.table([*refs, mine]), metrics, csv, per_scene
+    return evaluate.table([*refs, mine]), metrics, csv.parent, per_scene
+
+
+def write_dicts(path: Path, rows: list[dict]) -> None:
+    import csv
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["seed"])
+        w.writeheader()
+        w.writerows(rows)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -151,7 +169,7 @@ def _main(a) -> str:
         tracker = RunTracker(store, run_id, flush_every=1000)
         tracker.log_metrics(metrics, app_r.trainer.steps)
         tracker.flush()
-        tracker.log_artifact(csv, "closed_loop")
+        tracker.log_artifacts(csv, "closed_loop")
         tables.append(f"run {run_id} ({run.info.run_name}):\n{text}")
     return "\n\n".join(tables)
 

@@ -17,7 +17,8 @@ class ClosedLoopConfig:
     track_step: int = 2  # the ego follows the plan's waypoint this many steps ahead
     stuck_s: float = 3.0  # standing this long with a free road ahead is "stuck"
     batch: int = 50  # scenes driven in lockstep (one model call per step for all of them)
-    references: list[str] = field(default_factory=lambda: list(POLICIES))  # also driven, logged as closed_loop.<ref>.*
+    references: list[str] = field(default_factory=lambda: list(POLICIES))  # also driven: closed_loop_ref.<policy>.*
+    counterfactuals: int = 20  # of the driven scenes whose cause at t = 0 can be removed, this many are driven without it
 
     def __post_init__(self) -> None:
         if self.scenes < 1:
@@ -27,6 +28,8 @@ class ClosedLoopConfig:
         for k in ("track_step", "batch"):
             if getattr(self, k) < 1:
                 raise ValueError(f"closed_loop.{k} must be >= 1, got {getattr(self, k)}")
+        if self.counterfactuals < 0:
+            raise ValueError(f"closed_loop.counterfactuals must be >= 0, got {self.counterfactuals}")
         if self.stuck_s <= 0:
             raise ValueError(f"closed_loop.stuck_s must be positive, got {self.stuck_s}")
         unknown = [r for r in self.references if r not in POLICIES]

@@ -8,6 +8,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ablate.drive.causes import AttentionOverDrive, counterfactual_metrics, removable, without
 from ablate.drive.config import ClosedLoopConfig
 from ablate.drive.rollout import ConstantVelocity, Drive, Expert, ModelPolicy, Policy, run
 from ablate.drive.rules import METRICS, aggregate, judge
@@ -52,12 +53,12 @@ def scenes(world: WorldConfig, first_seed: int, cfg: ClosedLoopConfig) -> Scenes
                   Drives("expert", rows, aggregate(rows, kinds, causes), ref, seconds))
 
 
-def drive(policy: Policy, world: WorldConfig, sc: Scenes, cfg: ClosedLoopConfig) -> Drives:
+def drive(policy: Policy, world: WorldConfig, sc: Scenes, cfg: ClosedLoopConfig, on_step=None) -> Drives:
     if isinstance(policy, Expert):
         return sc.reference
     specs = [d.spec for d in sc.reference.drives]
     t0 = time.perf_counter()
-    drives = run(specs, world, policy, cfg.horizon_s, cfg.track_step, cfg.batch)
+    drives = run(specs, world, policy, cfg.horizon_s, cfg.track_step, cfg.batch, on_step)
     seconds = time.perf_counter() - t0
     rows = [judge(d, r, cfg.stuck_s) for d, r in zip(drives, sc.reference.drives)]
     return Drives(policy.name, rows, aggregate(rows, sc.kinds, sc.causes), drives, seconds)
@@ -103,3 +104,17 @@ def table(all_drives: list[Drives]) -> str:
         m = dr.metrics
         lines.append(f"| {dr.policy} | {len(dr.rows)} | " + " | ".join(f"{m[f'closed_loop.{k}']:.3f}" for k in HEADLINE) + " |")
     return "\n".join(lines)
+
+
+def counterfactuals(policy: ModelPolicy, world: WorldConfig, sc: Scenes, mine: Drives, cfg: ClosedLoopConfig,
+                    hook: AttentionOverDrive | None, raster, stride: int) -> dict[str, float]:
+    """The first closed_loop.counterfactuals driven scenes with a removable cause, driven again without it."""
+    picks = [(i, c) for i, r in enumerate(sc.reference.drives) if (c := removable(r)) is not None][: cfg.counterfactuals]
+    if not picks:
+        return {}
+    base = [mine.drives[i] for i, _ in picks]
+    refs = [sc.reference.drives[i] for i, _ in picks]
+    specs = [without(r.spec, kind, oid) for r, (_, (kind, oid)) in zip(refs, picks)]
+    hook_cf = AttentionOverDrive(raster, stride) if hook is not None else None
+    cf = run(specs, world, policy, cfg.horizon_s, cfg.track_step, cfg.batch, hook_cf, pasts=[r.spec for r in refs])
+    return counterfactual_metrics(base, cf, [c for _, c in picks], refs, hook, hook_cf, raster, stride)

@@ -57,8 +57,14 @@ class Track:
 class Drive(Sim):
     """One scene driven closed loop: the warm-up and the past are the expert's, then a policy drives."""
 
-    def __init__(self, spec: ScenarioSpec, cfg: WorldConfig, horizon_s: float, track_step: int = 2) -> None:
+    def __init__(self, spec: ScenarioSpec, cfg: WorldConfig, horizon_s: float, track_step: int = 2,
+                 past: ScenarioSpec | None = None) -> None:
+        """`past`: the spec whose history up to t = 0 this drive keeps (a counterfactual: every agent both share
+        replays that past, so the first input differs from the original's only in the changed element)."""
         super().__init__(spec, cfg, horizon_s)
+        self._past = Sim(past, cfg, horizon_s) if past is not None else None
+        if self._past is not None:
+            self._past.lateral.d = float(self._past.nudges.d_ref(self._past.ego.s)[0])
         T, n = len(self.times), len(self.agents)
         self.track_step = min(track_step, cfg.future_steps)
         self.tracks = np.zeros((n, T, 4))
@@ -99,6 +105,9 @@ class Drive(Sim):
 
     def _record(self) -> np.ndarray:
         step, t = self.step, float(self.times[self.step])
+        if self._past is not None and step <= self.now:  # as Sim.run does for a counterfactual
+            self._copy_state(self._past)
+            self._past._tick(step, t)
         poses, self.ego_s_track[step] = self._observe(step, t)
         self.tracks[:, step] = poses
         for k, light in enumerate(self._lights):
@@ -211,17 +220,18 @@ class ModelPolicy:
 
 
 def run(specs: list[ScenarioSpec], cfg: WorldConfig, policy: Policy, horizon_s: float, track_step: int = 2,
-        batch: int = 32, on_step=None) -> list[Drive]:
-    """Drive every scene to its horizon (or its early end), `batch` scenes in lockstep. `on_step(drives)`, where
-    given, sees each batch before every policy step (attention over a drive reads it)."""
+        batch: int = 32, on_step=None, pasts: list[ScenarioSpec] | None = None) -> list[Drive]:
+    """Drive every scene to its horizon (or its early end), `batch` scenes in lockstep. `on_step(drives, policy)`,
+    where given, sees the batch after every step (the attention over a drive reads it). `pasts`: per scene, the
+    spec whose history it keeps (counterfactuals)."""
     out: list[Drive] = []
     for i in range(0, len(specs), batch):
-        drives = [Drive(s, cfg, horizon_s, track_step) for s in specs[i : i + batch]]
+        keep = pasts[i : i + batch] if pasts is not None else [None] * len(specs[i : i + batch])
+        drives = [Drive(s, cfg, horizon_s, track_step, p) for s, p in zip(specs[i : i + batch], keep)]
         while live := [d for d in drives if not d.done]:
-            plans = policy.plan(live)
+            for d, p in zip(live, policy.plan(live)):
+                d.act(p)
             if on_step is not None:
                 on_step(live, policy)
-            for d, p in zip(live, plans):
-                d.act(p)
         out += drives
     return out

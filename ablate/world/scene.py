@@ -107,10 +107,10 @@ class Scene:
         for step in range(self.index, self.index + self.cfg.future_steps):
             for key in self.sim.binding[step]:
                 seen.setdefault(key, None)
-        causes = [Cause(k, oid, self._footprint(k, oid)) for k, oid in seen]
+        causes = [Cause(k, oid, self.footprint(k, oid)) for k, oid in seen]
         return causes or [Cause("road", -1, (self._route_ahead(),))]
 
-    def _footprint(self, kind: str, oid: int) -> tuple[np.ndarray, ...]:
+    def footprint(self, kind: str, oid: int) -> tuple[np.ndarray, ...]:
         if kind in ("vehicle", "parked_car", "pedestrian", "oncoming_vehicle"):
             k = int(np.nonzero(self.sim.ids == oid)[0][0])
             x, y, yaw, _ = self.sim.tracks[k, self.index]

@@ -8,3 +8,4 @@ track_step: 2
 stuck_s: 3.0
 batch: 50
 references: [expert, cv]
+counterfactuals: 20   # scenes driven again without their cause at t = 0 (ablate/drive/causes.py)

@@ -18,3 +18,4 @@ closed_loop:  # every variant drives a few test scenes: the machinery runs, the 
   enabled: true
   scenes: 8
   horizon_s: 4.0
+  counterfactuals: 2

@@ -90,3 +90,37 @@ def test_lockstep_batches_drive_exactly_as_one_scene_at_a_time():
     together = run(sp, CFG, ConstantVelocity(), HORIZON_S, batch=5)
     for a, b in zip(alone, together):
         assert a.end == b.end and np.array_equal(a.tracks, b.tracks)
+
+
+def test_the_closed_loop_counterfactual_changes_exactly_the_removed_element():
+    """Driven without its lead vehicle (history kept), the scene's first input differs from the original's only in
+    the object channels, only where that vehicle was; every other agent's past is the same."""
+    from ablate.drive.causes import removable, without
+    from ablate.drive.rollout import Drive
+    from ablate.raster import RasterConfig
+    from ablate.raster.channels import channel_names
+    from ablate.raster.render import Renderer
+    from ablate.world.geometry import box_corners
+
+    raster = RasterConfig()
+    spec = next(s for s in (build_spec(seed, CFG, "lead_vehicle") for seed in range(40))
+                if (c := removable(run([s], CFG, Expert(), 1.0)[0])) and c[0] == "vehicle")
+    kind, oid = removable(run([spec], CFG, Expert(), 1.0)[0])
+    base, cf = Drive(spec, CFG, HORIZON_S), Drive(without(spec, kind, oid), CFG, HORIZON_S, past=spec)
+    gone = 1 + [a.id for a in spec.agents].index(oid)
+    keep = [k for k in range(len(base.agents)) if k != gone]
+    assert np.array_equal(base.tracks[keep, : base.now + 1], cf.tracks[:, : cf.now + 1])
+    a, b = (Renderer(d.view(), raster).render(targets=False).inputs for d in (base, cf))
+    names = channel_names(CFG.past_frames)
+    changed = {names[c] for c in range(len(names)) if not np.array_equal(a[c], b[c])}
+    assert changed and all(n.startswith("objects") for n in changed), changed
+    # where they differ, the removed vehicle was: its boxes over the past frames, a few pixels of antialiasing round
+    from ablate.raster.render import ego_matrix
+
+    m = ego_matrix(base.tracks[0, base.now], raster)
+    P, L, W = CFG.past_frames, *base.result.dims[gone]
+    past = base.tracks[gone, base.now - P + 1 : base.now + 1]
+    px = box_corners(past[:, 0], past[:, 1], past[:, 2], L + 1.0, W + 1.0).reshape(-1, 2) @ m[:2, :2].T + m[:2, 2]
+    rows, cols = np.nonzero((a != b).any(0))
+    lo, hi = np.floor(px.min(0)) - 1, np.ceil(px.max(0)) + 1  # pixel centres against edges, antialiasing
+    assert lo[0] <= cols.min() and cols.max() <= hi[0] and lo[1] <= rows.min() and rows.max() <= hi[1]
