@@ -85,6 +85,11 @@ def drive_run(name: str, app, model, cl, out: Path):
         write_dicts(out / "attention.csv", hook.steps)
     if cl.counterfactuals:
         metrics.update(evaluate.counterfactuals(policy, world, sc, mine, cl, hook, app.raster, model.grid.stride))
+    if hook is not None and cl.strips:  # the panel seeds lie outside every split (AppConfig checks it)
+        from ablate.drive.pictures import drive_strips
+
+        drive_strips(policy, world, app.raster, model.grid.stride, app.interpret.panel_seed, cl.horizon_s,
+                     cl.strip_every, app.interpret.tile_px, out)
     per_scene = {f"closed_loop_{m}": np.array([r[m] for r in mine.rows], np.float32) for m in METRICS}
     return evaluate.table([*refs, mine]), metrics, csv.parent, per_scene
 

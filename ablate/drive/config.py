@@ -19,13 +19,15 @@ class ClosedLoopConfig:
     batch: int = 50  # scenes driven in lockstep (one model call per step for all of them)
     references: list[str] = field(default_factory=lambda: list(POLICIES))  # also driven: closed_loop_ref.<policy>.*
     counterfactuals: int = 20  # of the driven scenes whose cause at t = 0 can be removed, this many are driven without it
+    strips: bool = True  # models with attention: a picture strip of the panel scene of every kind, driven
+    strip_every: int = 5  # steps between the strip's tiles
 
     def __post_init__(self) -> None:
         if self.scenes < 1:
             raise ValueError(f"closed_loop.scenes must be >= 1, got {self.scenes}; drive at least one scene")
         if not 0 < self.horizon_s <= MAX_EPISODE_S:
             raise ValueError(f"closed_loop.horizon_s must lie in (0, {MAX_EPISODE_S}] s, got {self.horizon_s}")
-        for k in ("track_step", "batch"):
+        for k in ("track_step", "batch", "strip_every"):
             if getattr(self, k) < 1:
                 raise ValueError(f"closed_loop.{k} must be >= 1, got {getattr(self, k)}")
         if self.counterfactuals < 0:

@@ -84,21 +84,22 @@ def markdown_html(md: str) -> str:
     return "".join(out)
 
 
-def fetch(store, rep: Report, into: Path) -> dict[str, Path]:
+def fetch(store, rep: Report, into: Path, folder: str = "interpret") -> dict[str, Path]:
+    """Each variant's `folder` artifacts (its first finished seed that has them; a reused run's source) -> local
+    folders."""
     import os
 
     os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
-    """Each variant's interpret/ artifacts (its first finished seed; a reused run's source) -> local folders."""
     found: dict[str, Path] = {}
     for r in sorted(rep.runs, key=lambda r: (r["variant"], str(r["seed"]))):
         if r["status"] != "FINISHED" or r["variant"] in found:
             continue
         names = {a.path for a in store.client.list_artifacts(r["source_id"])}
-        if "interpret" not in names:
+        if folder not in names:
             continue
-        dst = into / r["variant"]
+        dst = into / folder / r["variant"]
         dst.mkdir(parents=True, exist_ok=True)
-        found[r["variant"]] = Path(store.client.download_artifacts(r["source_id"], "interpret", str(dst)))
+        found[r["variant"]] = Path(store.client.download_artifacts(r["source_id"], folder, str(dst)))
     return found
 
 
@@ -158,6 +159,12 @@ def _episodes(f: Path, rows: list[dict]) -> list[str]:
     return [_img(f / r["gif"], r["gif"]) + _img(f / r["png"], r["png"], 900) for r in rows]
 
 
+def _drives(f: Path, rows: list[dict]) -> list[str]:
+    """The closed-loop strips, the drives that broke the most rules first."""
+    rows = sorted(rows, key=lambda r: (-len(r["broke"]) - bool(r["ended"]), r["kind"]))
+    return [_img(f / r["file"], r["file"], 900) for r in rows]
+
+
 def _pairs(f: Path, data: dict) -> list[str]:
     s = data.get("summary", {})
     note = (f"<p class='note'>{int(s.get('test.cf_pairs', 0))} pairs: mean JSD {s.get('test.cf_jsd', float('nan')):.3f}, "
@@ -176,6 +183,7 @@ def write_html(store, rep: Report, parent_id: str, out: Path) -> Path:
     tmp = Path(tempfile.mkdtemp(prefix=".html-", dir=out))
     try:
         folders = fetch(store, rep, tmp)
+        driven = fetch(store, rep, tmp, "closed_loop")
         parent = store.client.get_run(parent_id)
         hist = histogram_chart(folders, tmp / "histogram.png")
         fig6 = rep.paths.get("png")
@@ -191,6 +199,10 @@ def write_html(store, rep: Report, parent_id: str, out: Path) -> Path:
             markdown_html(by_kind(rep)) if rep.kinds else "<p class='note'>no per-kind metrics.</p>",
             "<h2>Closed loop: each variant drives the test scenes, the world reacts</h2>",
             markdown_html(closed_loop(rep)) if rep.closed else "<p class='note'>no closed-loop drives (closed_loop.enabled).</p>",
+            "<p class='note'>the panel scene of each kind driven by each attention variant, the most rules broken "
+            "first: attention over the input rendered from the simulated state, cyan: what binds the expert at that "
+            "step, red: where the ego then went, green: the expert's own drive.</p>",
+            _section(driven, "drives.json", _drives),
             "<h2>Claims of the paper (and ours)</h2>",
             markdown_html(rep.claims) if rep.claims else "<p class='note'>claims need two or more variants.</p>",
             "<h2>Fig. 6</h2>" + (_img(fig6, "fig6") if fig6 and fig6.exists() else "<p class='note'>no finished runs.</p>"),

@@ -9,3 +9,5 @@ stuck_s: 3.0
 batch: 50
 references: [expert, cv]
 counterfactuals: 20   # scenes driven again without their cause at t = 0 (ablate/drive/causes.py)
+strips: true          # models with attention: a strip of the panel scene of every kind, driven (closed_loop/drives/)
+strip_every: 5

@@ -55,7 +55,10 @@ def test_a_trained_run_drives_and_its_metrics_are_logged_to_it(capsys, tmp_path)
     assert {"closed_loop.score", "closed_loop.collision_at_fault", "closed_loop_ref.expert.score",
             "closed_loop_ref.cv.score", "time.closed_loop_scene_s_per_s"} <= set(m)
     assert m["closed_loop_ref.expert.collision_at_fault"] == 0.0
-    assert {"closed_loop/scenes.csv", "closed_loop/attention.csv"} <= {a.path for a in store.client.list_artifacts(run_id, "closed_loop")}
+    logged = {a.path for a in store.client.list_artifacts(run_id, "closed_loop")}
+    assert {"closed_loop/scenes.csv", "closed_loop/attention.csv", "closed_loop/drives.json", "closed_loop/drives"} <= logged
+    strips = {a.path for a in store.client.list_artifacts(run_id, "closed_loop/drives")}
+    assert len(strips) == 8 and all(p.endswith(".png") for p in strips)  # one per scenario kind
 
 
 @pytest.mark.parametrize("case, want", [
