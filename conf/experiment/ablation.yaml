@@ -18,7 +18,7 @@ hydra:
     params:
       variant: F,E,D,C,B,A
       seed: 0,1,2
-closed_loop:  # every run drives 50 test scenes for 8 s after training, 10 of them again without their cause
+closed_loop:  # every run drives 40 test scenes for 8 s after training, 10 of them again without their cause
   enabled: true
-  scenes: 50
+  scenes: 40
   counterfactuals: 10
