@@ -28,7 +28,7 @@ class DriveError(Exception):
 
 def load_run(store, run_id: str):
     """(its AppConfig, its model with the trained weights) from a run's logged config.yaml and checkpoint."""
-    from omegaconf import OmegaConf
+    from omegaconf import DictConfig, OmegaConf
 
     from ablate.checkpoint import load_checkpoint
     from ablate.config import ConfigError, to_object
@@ -48,6 +48,8 @@ def load_run(store, run_id: str):
             raise DriveError(f"run {run_id} has no config.yaml or checkpoint/model.pt (status {r.info.status}); "
                              "only a run that finished training can drive") from None
         raw = OmegaConf.load(cfg_path)
+        if not isinstance(raw, DictConfig):
+            raise DriveError(f"run {run_id}'s config.yaml is not a mapping; it was not written by ablate-train")
         try:
             app = to_object(raw)
         except ConfigError as err:

@@ -65,7 +65,7 @@ def drive(policy: Policy, world: WorldConfig, sc: Scenes, cfg: ClosedLoopConfig,
 
 
 def references(world: WorldConfig, sc: Scenes, cfg: ClosedLoopConfig) -> list[Drives]:
-    policies = {"expert": Expert(), "cv": ConstantVelocity()}
+    policies: dict[str, Policy] = {"expert": Expert(), "cv": ConstantVelocity()}
     return [drive(policies[name], world, sc, cfg) for name in cfg.references]
 
 

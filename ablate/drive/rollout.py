@@ -118,7 +118,8 @@ class Drive(Sim):
 
     def _ended(self) -> str | None:
         ego = ego_box(self.tracks[0, self.step], self.result.dims[0])
-        others = box_corners(*self.tracks[1:, self.step, :3].T, self.result.dims[1:, 0], self.result.dims[1:, 1])
+        p, dims = self.tracks[1:, self.step], self.result.dims[1:]
+        others = box_corners(p[:, 0], p[:, 1], p[:, 2], dims[:, 0], dims[:, 1])
         if len(others) and convex_overlap(ego[None], others).any():
             return "collision"
         if not on_drivable(ego_box(self.tracks[0, self.step], self.result.dims[0] - 2 * OFFROAD_TOL_M),

@@ -95,8 +95,9 @@ def _first_collision(drive: Drive, T: slice) -> tuple[int, bool] | None:
     dims = drive.result.dims
     for step in range(T.start, T.stop):
         ego = ego_box(drive.tracks[0, step], dims[0])
-        others = box_corners(*drive.tracks[1:, step, :3].T, dims[1:, 0], dims[1:, 1])
-        touching = np.nonzero(convex_overlap(ego[None], others))[0] if len(others) else []
+        p = drive.tracks[1:, step]
+        others = box_corners(p[:, 0], p[:, 1], p[:, 2], dims[1:, 0], dims[1:, 1])
+        touching = np.nonzero(convex_overlap(ego[None], others))[0] if len(others) else np.zeros(0, int)
         for j in touching:
             x, y, yaw, v = drive.tracks[0, step]
             o = drive.tracks[1 + j, step]
