@@ -3,7 +3,7 @@ scene (the same seed for every variant) driven by the model, a strip of every fe
 the input rendered from the simulated state, the cause that binds the expert at that step outlined, the path
 the ego then really drove (red) and the expert's own drive of the scene (green); the rules it broke in the title.
 
-    drives/<kind>.png   one strip per scenario kind;  drives.json  what each shows
+    drives/<kind>.png   one strip per scenario kind, and drives/<kind>.gif of the same tiles;  drives.json
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from ablate.drive.rollout import Drive, Expert, ModelPolicy, run
 from ablate.drive.rules import RULES, judge
@@ -66,7 +67,10 @@ def drive_strips(policy: ModelPolicy, world: WorldConfig, raster, stride: int, p
         title = [f"{policy.name} driving {d.spec.kind} / {d.spec.mode}, seed {d.spec.seed}: "
                  + (f"broke {', '.join(broke)}" if broke else "no rule broken") + (f"; ended: {d.end}" if d.end else "")]
         maps.write_png(out / name, maps.label(maps.grid(tiles, len(tiles)), title))
-        rows.append({"seed": d.spec.seed, "kind": d.spec.kind, "mode": d.spec.mode, "file": name, "broke": broke,
-                     "ended": d.end or ""})
+        gif = name.replace(".png", ".gif")
+        Image.fromarray(tiles[0]).save(out / gif, save_all=True, duration=int(every * d.dt * 1000), loop=0,
+                                       append_images=[Image.fromarray(t) for t in tiles[1:]])
+        rows.append({"seed": d.spec.seed, "kind": d.spec.kind, "mode": d.spec.mode, "file": name, "gif": gif,
+                     "broke": broke, "ended": d.end or ""})
     write_json(out / "drives.json", rows)
     return rows

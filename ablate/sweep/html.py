@@ -162,7 +162,26 @@ def _episodes(f: Path, rows: list[dict]) -> list[str]:
 def _drives(f: Path, rows: list[dict]) -> list[str]:
     """The closed-loop strips, the drives that broke the most rules first."""
     rows = sorted(rows, key=lambda r: (-len(r["broke"]) - bool(r["ended"]), r["kind"]))
-    return [_img(f / r["file"], r["file"], 900) for r in rows]
+    return [_img(f / r["gif"], r["gif"]) + _img(f / r["file"], r["file"], 900) for r in rows]
+
+
+def worst_drives(folders: dict[str, Path], n: int = 5) -> str:
+    """Per variant, its n lowest-scoring closed-loop drives (from closed_loop/scenes.csv), as a Markdown table."""
+    import csv
+
+    from ablate.drive.rules import RULES
+
+    out = ["| variant | seed | kind | causes | ended | rules broken | progress | score |", "|---|---|---|---|---|---|---|---|"]
+    for v, f in sorted(folders.items()):
+        if not (f / "scenes.csv").exists():
+            continue
+        with open(f / "scenes.csv") as fh:
+            rows = [r for r in csv.DictReader(fh) if r["policy"] not in ("expert", "cv")]
+        for r in sorted(rows, key=lambda r: float(r["score"]))[:n]:
+            broke = ", ".join(k for k in RULES if float(r[k])) or "none"
+            out.append(f"| {v} | {r['seed']} | {r['kind']} | {r['causes'] or 'road'} | {r['ended'] or '–'} | {broke} | "
+                       f"{float(r['progress']):.2f} | {float(r['score']):.2f} |")
+    return "\n".join(out) if len(out) > 2 else ""
 
 
 def _pairs(f: Path, data: dict) -> list[str]:
@@ -203,6 +222,8 @@ def write_html(store, rep: Report, parent_id: str, out: Path) -> Path:
             "first: attention over the input rendered from the simulated state, cyan: what binds the expert at that "
             "step, red: where the ego then went, green: the expert's own drive.</p>",
             _section(driven, "drives.json", _drives),
+            "<h3>The worst drives (lowest score first)</h3>",
+            markdown_html(worst) if (worst := worst_drives(driven)) else "<p class='note'>no closed-loop drives.</p>",
             "<h2>Claims of the paper (and ours)</h2>",
             markdown_html(rep.claims) if rep.claims else "<p class='note'>claims need two or more variants.</p>",
             "<h2>Fig. 6</h2>" + (_img(fig6, "fig6") if fig6 and fig6.exists() else "<p class='note'>no finished runs.</p>"),

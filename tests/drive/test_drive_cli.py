@@ -58,7 +58,7 @@ def test_a_trained_run_drives_and_its_metrics_are_logged_to_it(capsys, tmp_path)
     logged = {a.path for a in store.client.list_artifacts(run_id, "closed_loop")}
     assert {"closed_loop/scenes.csv", "closed_loop/attention.csv", "closed_loop/drives.json", "closed_loop/drives"} <= logged
     strips = {a.path for a in store.client.list_artifacts(run_id, "closed_loop/drives")}
-    assert len(strips) == 8 and all(p.endswith(".png") for p in strips)  # one per scenario kind
+    assert sorted(p.rsplit(".", 1)[1] for p in strips) == ["gif"] * 8 + ["png"] * 8  # one of each per scenario kind
 
 
 @pytest.mark.parametrize("case, want", [

@@ -118,3 +118,20 @@ def test_the_closed_loop_table_puts_the_references_first_and_reads_the_runs_own_
     score = list(CLOSED_LOOP).index("score") + 2
     assert [ln.split("|")[score].strip() for ln in lines] == ["0.960", "0.350", "0.600"]
     assert "closed loop" in markdown(rep) and rep.rows["F"]["closed_loop.score"].mean == 0.6
+
+
+def test_the_page_lists_each_variant_s_worst_drives_first(tmp_path):
+    from ablate.drive.rules import METRICS
+    from ablate.sweep.html import worst_drives
+
+    f = tmp_path / "F"
+    f.mkdir()
+    head = "policy,seed,kind,causes,ended," + ",".join(METRICS)
+    row = lambda policy, seed, score, collision: (f"{policy},{seed},cruise,road,{'collision' if collision else ''},"
+                                                  + ",".join(str(collision if m.startswith("collision") else score if m == "score" else 0)
+                                                             for m in METRICS))
+    (f / "scenes.csv").write_text("\n".join([head, row("expert", 1, 1.0, 0), row("F", 1, 0.9, 0), row("F", 2, 0.1, 1),
+                                             row("F", 3, 0.5, 0)]) + "\n")
+    lines = [ln for ln in worst_drives({"F": f}, n=2).splitlines()[2:]]
+    assert [ln.split("|")[2].strip() for ln in lines] == ["2", "3"]  # the expert's row is not the model's
+    assert "collision, collision_at_fault" in lines[0] and "| none |" in lines[1]
