@@ -45,6 +45,7 @@ def test_the_references_drive_and_print_their_table(capsys, tmp_path):
     assert (tmp_path / "drive" / "cv" / "scenes.csv").read_text().count("\n") == 1 + 2 * 6
 
 
+@pytest.mark.slow  # 8 panel scenes driven for the strips, besides the run's own: about 20 s
 def test_a_trained_run_drives_and_its_metrics_are_logged_to_it(capsys, tmp_path):
     run_id = logged_run(tmp_path, "F")
     rc, out, err = drive(capsys, "--policy", run_id, "--scenes", "3", "--horizon", "2", f"tracking.root={tmp_path}")
