@@ -145,7 +145,7 @@ def _main(a) -> str:
         from ablate.data.cache import split_world
 
         world = split_world(app.world, app.data, "test")
-        sc = evaluate.scenes(world, app.data.test.seed_start, dataclasses.replace(cfg, references=["expert"]))
+        sc = evaluate.scenes(world, app.data.test.seed_start, cfg)
         refs = evaluate.references(world, sc, dataclasses.replace(cfg, references=list(dict.fromkeys(["expert", a.policy]))))
         evaluate.write_rows(Path(a.out or root / "drive" / a.policy) / "scenes.csv", sc, refs)
         return evaluate.table(refs)
@@ -166,12 +166,11 @@ def _main(a) -> str:
     tables = []
     for run_id in ids:
         app_r, model = load_run(store, run_id)
-        cl_r = dataclasses.replace(cfg)
-        if cl_r.scenes > app_r.data.test.n:
-            raise DriveError(f"--scenes {cl_r.scenes} exceeds run {run_id}'s test split ({app_r.data.test.n} scenes); "
+        if cfg.scenes > app_r.data.test.n:
+            raise DriveError(f"--scenes {cfg.scenes} exceeds run {run_id}'s test split ({app_r.data.test.n} scenes); "
                              f"give at most {app_r.data.test.n}")
         run = store.client.get_run(run_id)
-        text, metrics, csv, _ = drive_run(run.data.tags.get("ablate.variant", "model"), app_r, model, cl_r,
+        text, metrics, csv, _ = drive_run(run.data.tags.get("ablate.variant", "model"), app_r, model, cfg,
                                        Path(a.out or root / "drive" / run_id))
         tracker = RunTracker(store, run_id, flush_every=1000)
         tracker.log_metrics(metrics, app_r.trainer.steps)
