@@ -18,13 +18,15 @@ from typing import Protocol
 
 import numpy as np
 
-from ablate.raster.render import to_ego_frame
+from ablate.raster.render import Renderer, to_ego_frame
 from ablate.world.config import WorldConfig
 from ablate.world.geometry import box_corners, convex_overlap, points_in_polygon
 from ablate.world.map import LIGHT_STATES
 from ablate.world.scene import Scene
 from ablate.world.sim import Sim, SimResult
 from ablate.world.spec import ScenarioSpec
+
+CANVAS_REACH_M = 40.0  # a model's drive redraws its static canvas once the ego is this far from where it was drawn
 
 
 class Policy(Protocol):
@@ -198,14 +200,21 @@ class ModelPolicy:
         self.name, self.model, self.raster, self.channels_last = name, model.eval(), raster, channels_last
         self.attention: list[np.ndarray | None] = []  # the last step's attention per drive, (h, w), if any
         self.render_s = self.model_s = 0.0
+        self._renderers: dict[Drive, Renderer] = {}  # per live drive: its static canvas, redrawn when left
+
+    def _render(self, d: Drive):
+        view, r = d.view(), self._renderers.get(d)
+        if r is None or not r.follow(view):
+            r = Renderer(view, self.raster, reach_m=CANVAS_REACH_M)
+        self._renderers[d] = r
+        return r.render(targets=False)
 
     def plan(self, drives: list[Drive]) -> list[np.ndarray | None]:
         import torch
 
-        from ablate.raster.render import Renderer
-
         t0 = time.perf_counter()
-        rasters = [Renderer(d.view(), self.raster).render(targets=False) for d in drives]
+        rasters = [self._render(d) for d in drives]
+        self._renderers = {d: self._renderers[d] for d in drives}
         x = torch.from_numpy(np.stack([r.inputs for r in rasters]))
         v = torch.tensor([float(r.ego_past[-1, 3]) for r in rasters], dtype=torch.float32)
         if self.channels_last:

@@ -25,6 +25,7 @@ SHIFT = 4  # cv2 fixed-point bits: 1/16 px
 SCALE = 1 << SHIFT
 SPEED_SCALE_MPS = 20.0  # speed-limit channel: 255 at this speed
 LIGHT_VALUES = (85, 170, 255)  # green, yellow, red: red brightest (ChauffeurNet)
+FOLLOW_TURN_RAD = 0.2  # Renderer.follow: how far a view may turn from its canvas's heading
 STATIC = ("roadmap_lanes", "roadmap_stops", "roadmap_crosswalks", "speed_limit", "drivable")
 
 
@@ -134,10 +135,12 @@ def _draw_static(layers: list[np.ndarray], geo: StaticGeometry, m: np.ndarray, l
 
 
 class Renderer:
-    """Renders frames of one scene; the static canvas covers every frame in `frames`."""
+    """Renders frames of one scene; the static canvas covers every frame in `frames`, and `reach_m` more around
+    them (a drive's later views, `follow`)."""
 
-    def __init__(self, scene: Scene, cfg: RasterConfig, frames: list[int] | range | None = None, naive: bool = False) -> None:
-        self.scene, self.cfg, self.naive = scene, cfg, naive
+    def __init__(self, scene: Scene, cfg: RasterConfig, frames: list[int] | range | None = None, naive: bool = False,
+                 reach_m: float = 0.0) -> None:
+        self.scene, self.cfg, self.naive, self.reach_m = scene, cfg, naive, reach_m
         self.frames = list(frames) if frames is not None else [scene.index]
         self.geo = StaticGeometry(scene)
         self.line_px = max(1, int(round(cfg.line_width_m / cfg.m_per_px)))
@@ -156,12 +159,33 @@ class Renderer:
         px = np.array([[-1, -1, 1], [n, -1, 1], [n, n, 1], [-1, n, 1]], dtype=np.float64)
         corners = np.concatenate([(px @ (base @ np.linalg.inv(ego_matrix(p, cfg))).T)[:, :2] for p in poses])
         lo, hi = np.floor(corners.min(0)) - 2, np.ceil(corners.max(0)) + 2
+        lo, hi = lo - np.ceil(self.reach_m / cfg.m_per_px), hi + np.ceil(self.reach_m / cfg.m_per_px)
         self.canvas_m = np.array([[1.0, 0.0, -lo[0]], [0.0, 1.0, -lo[1]], [0.0, 0.0, 1.0]]) @ base
         w, h = int(hi[0] - lo[0]), int(hi[1] - lo[1])
         layers = [np.zeros((h, w), np.uint8) for _ in STATIC]
         _draw_static(layers, self.geo, self.canvas_m, self.line_px, naive=False)
         self.canvas = (np.dstack(layers[:4]), layers[4])  # cv2 warps 4 channels faster than 1 to 3
         self.canvas_inv = np.linalg.inv(self.canvas_m)
+        self._canvas_px, self._canvas_yaw = np.array([w - 1, h - 1], dtype=np.float64), mean_yaw
+
+    def follow(self, scene: Scene, max_turn_rad: float = FOLLOW_TURN_RAD) -> bool:
+        """Render `scene` from now on (the same map and route: a drive's next step) if the canvas covers its
+        current view and was drawn at nearly its heading; False, and nothing changed, where not (build a new
+        Renderer). A canvas turned against the view resamples its lines: within `max_turn_rad`, under
+        2 grey levels (of 255) on average from a fresh canvas, all of it on the lines' edges."""
+        if self.naive:
+            self.scene = scene
+            return True
+        turn = (float(scene.ego_pose[2]) - self._canvas_yaw + np.pi) % (2 * np.pi) - np.pi
+        if abs(turn) > max_turn_rad:
+            return False
+        n = self.cfg.size_px
+        px = np.array([[-1, -1, 1], [n, -1, 1], [n, n, 1], [-1, n, 1]], dtype=np.float64)
+        corners = (px @ (self.canvas_m @ np.linalg.inv(ego_matrix(scene.ego_pose, self.cfg))).T)[:, :2]
+        if (corners < 0).any() or (corners > self._canvas_px).any():
+            return False
+        self.scene = scene
+        return True
 
     def _static(self, m: np.ndarray, out: np.ndarray, drivable: np.ndarray | None) -> None:
         """Roadmap (3) and speed limit into out[:4]; the drivable area into `drivable` if given."""

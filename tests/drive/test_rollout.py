@@ -124,3 +124,35 @@ def test_the_closed_loop_counterfactual_changes_exactly_the_removed_element():
     rows, cols = np.nonzero((a != b).any(0))
     lo, hi = np.floor(px.min(0)) - 1, np.ceil(px.max(0)) + 1  # pixel centres against edges, antialiasing
     assert lo[0] <= cols.min() and cols.max() <= hi[0] and lo[1] <= rows.min() and rows.max() <= hi[1]
+
+
+def test_a_drive_s_renderer_follows_it_and_renders_what_a_fresh_one_renders():
+    """The static canvas is drawn once and followed while it covers the view at nearly its heading: identical
+    to a fresh canvas while the heading holds, within 2 grey levels on average once it turns a little, and
+    redrawn (follow says False) once the ego leaves it or turns further."""
+    from ablate.drive.rollout import Drive
+    from ablate.raster.channels import RasterConfig
+    from ablate.raster.render import FOLLOW_TURN_RAD, Renderer
+
+    raster = RasterConfig()
+    for kind in ("cruise", "curve"):
+        d = Drive(build_spec(0, CFG, kind), CFG, HORIZON_S, 2)
+        r, redrawn, diffs = Renderer(d.view(), raster, reach_m=20.0), 0, []
+        yaw0 = float(d.view().ego_pose[2])
+        while not d.done:
+            d.act(None)
+            view = d.view()
+            turn = abs((float(view.ego_pose[2]) - r._canvas_yaw + np.pi) % (2 * np.pi) - np.pi)
+            if not r.follow(view):
+                r, redrawn = Renderer(view, raster, reach_m=20.0), redrawn + 1
+            else:
+                assert turn <= FOLLOW_TURN_RAD
+            a = r.render(targets=False).inputs.astype(int)
+            b = Renderer(view, raster).render(targets=False).inputs.astype(int)
+            assert np.array_equal(a[4:], b[4:]), kind  # the dynamic channels are drawn per frame
+            diffs.append((turn, np.abs(a[:4] - b[:4]).mean()))
+        assert redrawn >= 1, kind  # 8 s at cruise speed leaves a canvas reaching 20 m
+        assert all(m == 0 for t, m in diffs if t < 1e-9), kind
+        assert max(m for _, m in diffs) < 2.0, kind  # of 255: resampled edges of lines
+        if kind == "curve":
+            assert abs(float(d.view().ego_pose[2]) - yaw0) > 2 * FOLLOW_TURN_RAD  # it turned: redraws were due to turning too
