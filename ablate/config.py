@@ -17,12 +17,11 @@ from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBase
 
 from ablate.data.cache import DataConfig
 from ablate.drive.config import ClosedLoopConfig
-from ablate.engine import OptimConfig, TrainerConfig
+from ablate.recipe import OptimConfig, TrainerConfig
 from ablate.interpret.config import InterpretConfig
-from ablate.losses import LossWeights
+from ablate.recipe import LossWeights
 from ablate.models.config import ModelConfig
 from ablate.raster import RasterConfig
-import ablate.sweep.launchers  # noqa: F401  (launcher configs, the Ray attach workaround)
 from ablate.tracking import TrackingConfig
 from ablate.world import WorldConfig
 

@@ -15,7 +15,7 @@ import os
 
 import torch
 
-from ablate.engine import TrainerConfig
+from ablate.recipe import TrainerConfig
 
 
 def init_distributed(trainer: TrainerConfig, multirun: bool) -> int:
@@ -28,7 +28,9 @@ def init_distributed(trainer: TrainerConfig, multirun: bool) -> int:
         raise ValueError(f"trainer.devices x trainer.nodes = {trainer.world_size} processes, but WORLD_SIZE is {world}: "
                          f"launch with `torchrun --nnodes={trainer.nodes} --nproc_per_node={trainer.devices} -m ablate.train ...`")
     if not torch.distributed.is_initialized():
-        device = trainer.torch_device()
+        from ablate.engine import torch_device
+
+        device = torch_device(trainer)
         if device.type == "cuda":
             torch.cuda.set_device(int(os.environ.get("LOCAL_RANK", "0")))
         torch.distributed.init_process_group("nccl" if device.type == "cuda" else "gloo")

@@ -6,10 +6,8 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import random
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, cast
 
@@ -20,8 +18,8 @@ from ablate import losses
 from ablate.checkpoint import load_snapshot, save_checkpoint, save_snapshot
 from ablate.data.batches import Batches, shard
 from ablate.evaluation import autocast, evaluate, prepare, speed, to_float
-from ablate.losses import LossWeights
 from ablate.models.driver import Driver
+from ablate.recipe import LossWeights, OptimConfig, TrainerConfig
 
 log = logging.getLogger("ablate.engine")
 
@@ -48,96 +46,6 @@ class Diverged(NonFiniteLoss):
     """The loss stayed far above where it started: the run learns nothing and must not be called FINISHED."""
 
 
-@dataclass
-class TrainerConfig:
-    steps: int = 300
-    batch_size: int = 16
-    eval_every: int = 100
-    threads: int = 2
-    seed: int = 0
-    # the channels_last memory layout (~1.2x on a CPU); on a CPU a model with a convolution torch 2.13.0 crashes
-    # on under it (`channels_last_hazards`) trains contiguous, with a warning
-    channels_last: bool = False
-    # torch.compile of the training forward and backward (inductor); its cache persists under
-    # <data.root>/inductor, so a model shape is compiled once, not once per job
-    compile: bool = False
-    # the run fails as diverged when the loss stays above this multiple of its first value for
-    # `divergence_steps` consecutive steps (0: never)
-    divergence: float = 100.0
-    divergence_steps: int = 20
-    device: str = "cpu"  # cpu | cuda | auto (cuda when there is one)
-    precision: str = "32"  # 32 | bf16 (autocast, GPU only: on a CPU bf16 ran five times slower than fp32)
-    snapshot_every: int = 100  # steps between resumable snapshots in the job's folder (0: none)
-    devices: int = 1  # processes per node for DDP, launched with torchrun --nproc_per_node
-    nodes: int = 1
-
-    def __post_init__(self) -> None:
-        for k in ("steps", "batch_size", "eval_every", "threads", "devices", "nodes"):
-            if getattr(self, k) < 1:
-                raise ValueError(f"trainer.{k} must be >= 1, got {getattr(self, k)}")
-        if self.divergence < 0 or self.divergence_steps < 1:
-            raise ValueError("trainer.divergence must be >= 0 (0: off) and trainer.divergence_steps >= 1")
-        if self.snapshot_every < 0:
-            raise ValueError(f"trainer.snapshot_every must be >= 0 (0: no snapshots), got {self.snapshot_every}")
-        if self.device not in ("cpu", "cuda", "auto"):
-            raise ValueError(f"trainer.device must be cpu, cuda or auto, got {self.device!r}")
-        if self.precision not in ("32", "bf16"):
-            raise ValueError(f"trainer.precision must be 32 or bf16, got {self.precision!r}")
-        if self.precision == "bf16" and self.device == "cpu":
-            raise ValueError("trainer.precision=bf16 is for GPUs (trainer.device=cuda); on a CPU bf16 autocast is "
-                             "about five times slower than fp32: use trainer.precision=32")
-        if self.batch_size % self.world_size:
-            raise ValueError(f"trainer.batch_size {self.batch_size} must split evenly over trainer.devices x "
-                             f"trainer.nodes = {self.world_size} processes")
-
-    @property
-    def world_size(self) -> int:
-        return self.devices * self.nodes
-
-    def torch_device(self) -> torch.device:
-        if self.device == "auto":
-            return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-        if self.device == "cuda" and not torch.cuda.is_available():
-            raise ValueError("trainer.device=cuda but torch sees no GPU; use trainer.device=cpu or auto")
-        return torch.device(self.device)
-
-
-@dataclass
-class OptimConfig:
-    """Adam with an exponentially decaying learning rate (the paper's training), or a cosine decay to zero at
-    trainer.steps (lever `cosine`; at the `ablation` budget it trained worse: README, Results)."""
-
-    lr: float = 1e-3
-    schedule: str = "exp"  # exp: times lr_decay every lr_decay_steps | cosine: half a cosine to 0 at trainer.steps
-    lr_decay: float = 0.5  # the learning rate is multiplied by this every lr_decay_steps (exponentially)
-    lr_decay_steps: int = 1000
-    grad_clip: float = 10.0
-    eps: float = 1e-8  # Adam's epsilon
-    warmup_steps: int = 0  # linear warm-up of the learning rate from lr / warmup_steps (0: none)
-
-    def __post_init__(self) -> None:
-        if not self.eps > 0:
-            raise ValueError(f"optim.eps must be > 0, got {self.eps}")
-        if not (self.lr > 0 and math.isfinite(self.lr)):
-            raise ValueError(f"optim.lr must be a positive number, got {self.lr}")
-        if not 0 < self.lr_decay <= 1:
-            raise ValueError(f"optim.lr_decay must lie in (0, 1], got {self.lr_decay}")
-        if self.lr_decay_steps < 1 or self.grad_clip <= 0:
-            raise ValueError("optim.lr_decay_steps must be >= 1 and optim.grad_clip > 0")
-        if self.warmup_steps < 0:
-            raise ValueError(f"optim.warmup_steps must be >= 0, got {self.warmup_steps}")
-        if self.schedule not in SCHEDULES:
-            raise ValueError(f"optim.schedule: unknown option {self.schedule!r}; valid: {', '.join(SCHEDULES)}")
-
-    def factor(self, step: int, total: int) -> float:
-        """The learning rate's multiplier after `step` of `total` optimiser steps: warm-up, then the decay."""
-        warm = min(1.0, (step + 1) / self.warmup_steps) if self.warmup_steps else 1.0
-        if self.schedule == "cosine":
-            return warm * 0.5 * (1.0 + math.cos(math.pi * min(step, total) / total))
-        return warm * self.lr_decay ** (step / self.lr_decay_steps)
-
-
-SCHEDULES = ("exp", "cosine")
 
 
 def channels_last_hazards(model: torch.nn.Module) -> list[str]:
@@ -155,6 +63,15 @@ def compiled(model: torch.nn.Module) -> torch.nn.Module:
 
         inductor.layout_optimization = False
     return torch.compile(model)
+
+
+def torch_device(cfg: TrainerConfig) -> torch.device:
+    """trainer.device as a torch device: `auto` is the GPU where torch sees one."""
+    if cfg.device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if cfg.device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("trainer.device=cuda but torch sees no GPU; use trainer.device=cpu or auto")
+    return torch.device(cfg.device)
 
 
 def seed_everything(seed: int, threads: int) -> torch.Generator:
@@ -201,7 +118,7 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     gen = seed_everything(cfg.seed, cfg.threads)
     dist = torch.distributed.is_available() and torch.distributed.is_initialized()
     rank, world = (torch.distributed.get_rank(), torch.distributed.get_world_size()) if dist else (0, 1)
-    device = cfg.torch_device()
+    device = torch_device(cfg)
     if cfg.device == "auto" and device.type == "cpu" and cfg.precision != "32":
         log.warning("trainer.device=auto found no GPU: training on the CPU in fp32 (bf16 autocast is slower there)")
         cfg = dataclasses.replace(cfg, precision="32")

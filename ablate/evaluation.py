@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from ablate import losses, metrics
-from ablate.losses import LossWeights
+from ablate.recipe import LossWeights
 from ablate.models import decode
 from ablate.models.driver import Driver, DriverOutput
 from ablate.raster.channels import target_names

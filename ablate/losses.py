@@ -4,8 +4,7 @@ prepared by `targets()`, and returns a scalar."""
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import torch
 from torch.nn import functional as F
@@ -13,28 +12,7 @@ from torch.nn import functional as F
 from ablate.models.driver import DriverOutput
 from ablate.models.grid import Grid
 from ablate.raster.channels import target_names
-
-
-@dataclass
-class LossWeights:
-    waypoint: float = 1.0
-    offset: float = 5.0  # offsets are in cells (|o| <= 0.5): weighted up to matter next to the cross-entropy
-    heading: float = 1.0
-    speed: float = 0.2
-    box: float = 1.0
-    collision: float = 0.5
-    onroad: float = 0.5
-    geometry: float = 0.5
-    perception: float = 1.0
-    entropy: float = 0.0  # > 0 pushes attention towards sparse maps (a lever, not in the paper)
-    waypoint_l1: float = 0.5  # L1 in metres of the soft-argmax waypoints against the expert's (not in the paper)
-    waypoint_sigma: float = 0.0  # > 0: the waypoint target is a Gaussian of this many cells, not one cell (a shape, not a weight)
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if not (v >= 0 and math.isfinite(v)):
-                raise ValueError(f"loss.{f.name} must be a finite weight >= 0, got {v}")
+from ablate.recipe import LossWeights
 
 
 @dataclass

@@ -21,6 +21,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from ablate.config import CONF_DIR, ConfigError, container, load, one_line, to_object
+import ablate.sweep.launchers  # noqa: F401  (the ablate_jobs resolver of hydra/launcher=local, its warnings filter)
 from ablate.sweep.identity import PARENT_ENV, config_hash, flatten, git_commit
 from ablate.sweep.plan import Plan, Resume, Reuse, Skip, Train, plan_job
 from ablate.sweep.samples import SAMPLES_FILE, write_samples

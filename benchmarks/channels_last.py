@@ -50,7 +50,7 @@ OPS = {
     "relu_inplace": "y = torch.relu_(x * 1.0)",
     "train_step_F": ("sys.path.insert(0, '.'); sys.path.insert(0, 'tests'); from ablate.config import load; "
                      "from ablate.models import build_model; from ablate.engine import train_step; "
-                     "from ablate.losses import LossWeights; from models.test_models import fake_batch; "
+                     "from ablate.recipe import LossWeights; from models.test_models import fake_batch; "
                      "a = load(['variant=F']); m = build_model(a.model, a.raster, a.world).to(memory_format=torch.channels_last); "
                      "o = torch.optim.Adam(m.parameters()); b = fake_batch(16); "
                      "[train_step(m, b, o, LossWeights(), s, channels_last=True) for s in range(3)]; y = x"),

@@ -90,7 +90,8 @@ def batches(n: int, model, count: int = 4) -> list[dict]:
 
 
 def step(model, opt, b) -> None:
-    from ablate.losses import LossWeights, targets, total
+    from ablate.losses import targets, total
+    from ablate.recipe import LossWeights
 
     core = getattr(model, "_orig_mod", model)
     out = model(b["inputs"], b["ego_past"][:, -1, 3])
@@ -148,8 +149,8 @@ def engine_overhead(variant: str, batch: int, steps: int, threads: int) -> tuple
     import torch
 
     from ablate import engine
-    from ablate.engine import OptimConfig, TrainerConfig, fit
-    from ablate.losses import LossWeights
+    from ablate.engine import fit
+    from ablate.recipe import LossWeights, OptimConfig, TrainerConfig
     from ablate.tracking import RunTracker, TrackingConfig, open_store
 
     torch.set_num_threads(threads)

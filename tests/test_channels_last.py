@@ -20,7 +20,7 @@ import json, sys, torch
 from helpers.models import fake_batch
 from ablate.config import load
 from ablate.engine import seed_everything, train_step
-from ablate.losses import LossWeights
+from ablate.recipe import LossWeights
 from ablate.models import build_model
 
 losses = {}

@@ -13,7 +13,7 @@ import json, sys, torch
 from torch._dynamo.utils import counters
 from helpers.models import SMALL, fake_batch
 from ablate.engine import compiled, seed_everything, train_step
-from ablate.losses import LossWeights
+from ablate.recipe import LossWeights
 from ablate.config import model_config
 from ablate.models import build_model
 from ablate.raster import RasterConfig

@@ -9,9 +9,9 @@ import torch
 from ablate.data import SplitConfig, build
 from ablate.data.dataset import DrivingDataset
 from ablate.checkpoint import load_checkpoint, save_checkpoint
-from ablate.engine import Diverged, MemoryTracker, NonFiniteLoss, OptimConfig, TrainerConfig, fit, seed_everything, train_step
+from ablate.engine import Diverged, MemoryTracker, NonFiniteLoss, fit, seed_everything, train_step
 from ablate.evaluation import evaluate
-from ablate.losses import LossWeights
+from ablate.recipe import LossWeights, OptimConfig, TrainerConfig
 from ablate.config import model_config
 from ablate.models import build_model
 from ablate.raster import RasterConfig

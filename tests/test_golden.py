@@ -15,8 +15,8 @@ import pytest
 from ablate.config import load
 from ablate.data import SplitConfig, build
 from ablate.data.dataset import DrivingDataset
-from ablate.engine import MemoryTracker, OptimConfig, TrainerConfig, fit, seed_everything
-from ablate.losses import LossWeights
+from ablate.engine import MemoryTracker, fit, seed_everything
+from ablate.recipe import LossWeights, OptimConfig, TrainerConfig
 from ablate.models import build_model
 
 GOLDEN = Path(__file__).parent / "golden" / "debug_F_losses.json"

@@ -55,3 +55,12 @@ def test_only_tracking_imports_mlflow():
     for path in PKG.rglob("*.py"):
         if path.name != "tracking.py":
             assert "mlflow" not in imports(path), path
+
+
+def test_the_config_layer_imports_no_engine_and_no_launcher():
+    """Composing a config (ablate.config, and the recipe it reads) needs neither the training engine nor a
+    launcher: those are the train command's."""
+    for path in (PKG / "config.py", PKG / "recipe.py"):
+        found = imports(path)
+        assert "torch" not in found, path
+        assert not any(m.startswith(("ablate.engine", "ablate.losses", "ablate.sweep", "ablate.train")) for m in found), path

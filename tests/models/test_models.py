@@ -5,7 +5,8 @@ import math
 import pytest
 import torch
 
-from ablate.losses import LossWeights, targets, total
+from ablate.losses import targets, total
+from ablate.recipe import LossWeights
 from ablate.config import VARIANTS, model_config
 from ablate.models import ModelConfig, build_model
 from ablate.models.bottleneck import POOLING
