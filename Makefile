@@ -35,7 +35,7 @@ system-deps:
 services: system-deps
 	bash scripts/services.sh
 
-# static checks first: lint (ruff), types (mypy, on the modules pyproject.toml lists) and no import cycle
+# static checks first: lint (ruff), types (mypy, on all of ablate/) and no import cycle
 lint: env
 	$(BIN)/ruff check ablate tests benchmarks scripts
 	$(BIN)/mypy

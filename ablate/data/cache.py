@@ -111,7 +111,7 @@ def cache_key(world: WorldConfig, raster: RasterConfig, split: SplitConfig) -> s
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def sample_record(seed: int, world: WorldConfig, raster: RasterConfig) -> tuple[dict[str, np.ndarray], dict]:
+def sample_record(seed: int, world: WorldConfig, raster: RasterConfig) -> tuple[dict[str, np.ndarray | int], dict]:
     """Everything a cache stores about one seed: arrays and a JSON-able description."""
     scene = generate(seed, world)
     r = Renderer(scene, raster).render()
@@ -126,7 +126,7 @@ def sample_record(seed: int, world: WorldConfig, raster: RasterConfig) -> tuple[
     kinds = np.zeros(len(CAUSE_KINDS), np.uint8)
     for c in causes:
         kinds[CAUSE_KINDS.index(c.kind)] = 1
-    arrays = {"inputs": r.inputs, "targets": r.targets, "ego_past": r.ego_past, "ego_future": r.ego_future,
+    arrays: dict[str, np.ndarray | int] = {"inputs": r.inputs, "targets": r.targets, "ego_past": r.ego_past, "ego_future": r.ego_future,
               "objects_future": objects, "objects_valid": valid, "kind": KINDS.index(scene.kind),
               "cause_kinds": kinds, "seed": seed}
     meta = {"seed": seed, "kind": scene.kind, "mode": scene.mode,

@@ -24,7 +24,7 @@ def write_preview(ds: DrivingDataset, out: Path | str, n: int = 4) -> Path:
     for row in range(n):
         s = ds[row]
         inputs, targets = s["inputs"].numpy(), s["targets"].numpy()
-        panels = [(inputs[i], name, "gray") for i, name in enumerate(CHANNELS)]
+        panels: list[tuple[np.ndarray, str, str | None]] = [(inputs[i], name, "gray") for i, name in enumerate(CHANNELS)]
         future = targets[[TARGETS.index(f"ego_box_k{k}") for k in range(1, 11) if f"ego_box_k{k}" in TARGETS]].max(0)
         panels.append((np.maximum(future, inputs[CHANNELS.index("ego_box")] // 2), "expert future", "viridis"))
         panels.append((targets[TARGETS.index("cause")], "cause mask", "magma"))

@@ -26,7 +26,7 @@ def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | s
     out.mkdir(parents=True, exist_ok=True)
     paint = Painter(raster, model.grid.stride, cfg.tile_px)
     meta = test_ds.meta()
-    groups = scenes(world, raster, cfg, meta, cache)
+    groups = scenes(world, raster, cfg, meta, None if cache is None else Path(cache))
     panel(model, groups["panel"], len(world.kinds), paint, out)
     episodes(model, [groups[f"drive{e}"] for e in range(cfg.episodes)], cfg.strip_every, world.dt_s, paint, out)
     res = scan(model, test_ds, model.grid.stride)

@@ -54,7 +54,7 @@ class Painter:
         r = self.raster
         return np.stack(to_px(xy[:, 0], xy[:, 1], r.size_px, r.m_per_px, r.ego_ahead_frac), -1)
 
-    def tile(self, s: Sample, alpha: np.ndarray, predicted: np.ndarray | None = None, extra: list[str] = ()) -> np.ndarray:
+    def tile(self, s: Sample, alpha: np.ndarray, predicted: np.ndarray | None = None, extra: tuple[str, ...] | list[str] = ()) -> np.ndarray:
         img = maps.overlay(composite(s.inputs), alpha, self.stride, s.cause, self.tile_px)
         maps.draw_path(img, self.pixels(s.expert), EXPERT_RGB, self.raster.size_px)
         if predicted is not None:

@@ -115,7 +115,7 @@ def pairs(world: WorldConfig, raster: RasterConfig, cfg: InterpretConfig, test_m
         head = f"{meta['kind']}, seed {meta['seed']}"
         g.samples += [scene_sample(sc, raster, [head, "as it happened"]), scene_sample(cf, raster, [head, what])]
         if "remove" in change:
-            polys = next(c.polygons for c in sc.causes if c.object_id == change["remove"][0] and c.kind != "traffic_light")
+            polys = list(next(c.polygons for c in sc.causes if c.object_id == change["remove"][0] and c.kind != "traffic_light"))
         else:
             polys = [p for c in sc.causes if c.kind == "traffic_light" for p in c.polygons]
         g.masks.append(footprint(sc, raster, polys))
@@ -131,7 +131,8 @@ def _key(world: WorldConfig, raster: RasterConfig, cfg: InterpretConfig, test_me
 
 
 def _save(path: Path, groups: dict[str, Group]) -> None:
-    arrays, index = {}, {}
+    arrays: dict[str, np.ndarray] = {}
+    index: dict = {}
     for name, g in groups.items():
         index[name] = {"rows": g.rows, "captions": [s.caption for s in g.samples]}
         if not g.samples:
@@ -145,7 +146,7 @@ def _save(path: Path, groups: dict[str, Group]) -> None:
     arrays["index"] = np.frombuffer(json.dumps(index).encode(), np.uint8)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     with open(tmp, "wb") as f:
-        np.savez(f, **arrays)
+        np.savez(f, allow_pickle=False, **arrays)
     tmp.replace(path)
 
 

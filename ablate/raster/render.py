@@ -86,9 +86,9 @@ class StaticGeometry:
         route, half = scene.sim.route, 0.4 * m.lanes[scene.spec.ego.route[0]].width_m
         self.route_s = route.s[::2]
         self.route_sides = [np.stack(route.pose(self.route_s, d)[:2], 1) for d in (half, -half)]
-        lines = [l for l in m.stop_lines if l.light_id is not None]
-        self.lights = [light_strip(m, l) for l in lines]
-        self.light_rows = np.array([scene.sim.light_ids.index(l.light_id) for l in lines], dtype=int)
+        lines = [(l, l.light_id) for l in m.stop_lines if l.light_id is not None]
+        self.lights = [light_strip(m, l) for l, _ in lines]
+        self.light_rows = np.array([scene.sim.light_ids.index(i) for _, i in lines], dtype=np.int64)
 
     def route_polygon(self, s_lo: float, s_hi: float) -> np.ndarray:
         """The intended route near the ego: a strip 0.8 lane widths wide over [s_lo, s_hi]."""
@@ -105,7 +105,7 @@ def _fill(img: np.ndarray, polys: list[np.ndarray] | np.ndarray, value: int) -> 
         lo = np.array([p.min(0) for p in polys]) if isinstance(polys, list) else polys.min(1)
         hi = np.array([p.max(0) for p in polys]) if isinstance(polys, list) else polys.max(1)
         apart = (lo[:, None] > hi[None]) | (hi[:, None] < lo[None])  # (N, N, 2)
-        touching = ~apart.any(-1)
+        touching = np.asarray(~apart.any(-1))
         np.fill_diagonal(touching, False)
         if not touching.any():
             cv2.fillPoly(img, list(polys), value, cv2.LINE_AA, SHIFT)
@@ -207,7 +207,7 @@ class Renderer:
         m = ego_matrix(pose, self.cfg)
         inputs = np.zeros((len(self.names), n, n), np.uint8)
         tgt = np.zeros((len(self.tnames), n, n), np.uint8) if targets else None
-        self._static(m, inputs, tgt[0] if targets else None)  # roadmap (3), speed limit; drivable
+        self._static(m, inputs, None if tgt is None else tgt[0])  # roadmap (3), speed limit; drivable
         L, W = sc.ego_dims
         past, fut = sc.ego_past, sc.ego_future
         span = P + K if targets else P
@@ -240,16 +240,15 @@ class Renderer:
         future = to_ego_frame(pose, fut)
         if tgt is None:
             return Raster(inputs, np.zeros((0, n, n), np.uint8), to_ego_frame(pose, past), future, np.zeros((0, K, 5), np.float32))
-        targets = tgt
         # targets: the cause mask, future ego boxes, future object boxes
         for cause in sc.causes:
-            draw(targets[1], [_fixed(m, p) for p in cause.polygons], 255)
+            draw(tgt[1], [_fixed(m, p) for p in cause.polygons], 255)
         for k in range(K):
-            draw(targets[2 + k], ego[1 + k : 2 + k], 255)
-            self._objects(targets[2 + K + k], boxes, centres, radius, seen, P + k)
+            draw(tgt[2 + k], ego[1 + k : 2 + k], 255)
+            self._objects(tgt[2 + K + k], boxes, centres, radius, seen, P + k)
         obj = to_ego_frame(pose, tr[:, P:, :3])
         objects_future = np.concatenate([obj, np.broadcast_to(dims[:, None, :], obj.shape[:2] + (2,))], -1)
-        return Raster(inputs, targets, to_ego_frame(pose, past), future, objects_future.astype(np.float32))
+        return Raster(inputs, tgt, to_ego_frame(pose, past), future, objects_future.astype(np.float32))
 
     def _objects(self, img: np.ndarray, boxes: np.ndarray, centres: np.ndarray, radius: np.ndarray,
                  seen: np.ndarray, k: int) -> None:

@@ -73,7 +73,7 @@ def plan_nudges(ego: Vehicle, agents: list[AgentSpec], m: RoadMap, e: ExpertConf
         a = agents[j]
         if a.type != "parked":
             continue
-        c = box_corners(*a.pose, a.length_m, a.width_m)
+        c = box_corners(*a.fixed_pose, a.length_m, a.width_m)
         s_c, d_c = ego.path.project(c)
         if d_c.max() < -(ego.W / 2 + e.nudge_clearance_m) or d_c.min() > 0:
             continue

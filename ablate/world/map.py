@@ -130,8 +130,7 @@ def add_road(m: RoadMap, ref: Path, n_lanes: int, width: float, speed: float, cu
                 if direction < 0:
                     seg = seg.reversed()
                 lanes[(direction, i, k)] = m.add_lane(seg, width, speed, in_junction=k in junction_segments)
-            order = range(len(bounds) - 1) if direction > 0 else range(len(bounds) - 2, -1, -1)
-            order = list(order)
+            order = list(range(len(bounds) - 1) if direction > 0 else range(len(bounds) - 2, -1, -1))
             for a, b in zip(order, order[1:]):
                 m.connect(lanes[(direction, i, a)], lanes[(direction, i, b)])
     return Road(ref, bounds, lanes, n_lanes, width)

@@ -34,8 +34,8 @@ class Builder:
         self.m = RoadMap()
         self.agents: list[AgentSpec] = []
         self.occupied: dict[tuple[int, ...], list[tuple[float, float]]] = {}
-        self.width = float(self.rng.uniform(*cfg.lane_width_m))
-        self.speed = float(self.rng.uniform(*cfg.speed_limit_mps))
+        self.width = float(self.rng.uniform(cfg.lane_width_m[0], cfg.lane_width_m[1]))
+        self.speed = float(self.rng.uniform(cfg.speed_limit_mps[0], cfg.speed_limit_mps[1]))
         self.t_total = cfg.warmup_s + (cfg.past_frames - 1) * cfg.dt_s  # sim start to t = 0
         self.keep_clear: list[float] = []  # arc lengths on the main road where no distractor parks
 
@@ -66,7 +66,7 @@ class Builder:
         main_ref = Path(np.array([[-ROAD_HALF_M, 0.0], [ROAD_HALF_M, 0.0]]))
         self.road = add_road(self.m, main_ref, n_main, self.width, self.speed,
                              [ROAD_HALF_M - wc - 1, ROAD_HALF_M + wc + 1], junction_segments=(1,))
-        cross_speed = float(self.rng.uniform(*self.cfg.speed_limit_mps))  # its own speed limit
+        cross_speed = float(self.rng.uniform(self.cfg.speed_limit_mps[0], self.cfg.speed_limit_mps[1]))  # its own speed limit
         if four_way:
             cross_ref = Path(np.array([[0.0, -ROAD_HALF_M], [0.0, ROAD_HALF_M]]))
             self.cross = add_road(self.m, cross_ref, n_cross, self.width, cross_speed,

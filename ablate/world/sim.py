@@ -111,7 +111,7 @@ class Sim:
                     if vi.lane_ids & rj or any(self._lane_conflict(x, y) for x in vi.lane_ids for y in rj):
                         vi.candidates.append(j)
                 elif aj.type == "parked":
-                    s_c, d_c = vi.path.project(box_corners(*aj.pose, aj.length_m, aj.width_m))
+                    s_c, d_c = vi.path.project(box_corners(*aj.fixed_pose, aj.length_m, aj.width_m))
                     if np.abs(d_c).min() < vi.W / 2 + 2.0 and 0.0 < s_c.min() < vi.path.length - 1.0:
                         vi.candidates.append(j)
                         vi.static[j] = Extent(float(s_c.min()), float(s_c.max()), float(d_c.min()), float(d_c.max()))
@@ -156,12 +156,12 @@ class Sim:
                 x, y, h = v.path.pose_at(v.s, d)
                 out[k] = (x, y, h + (self.lateral.psi if k == 0 else 0.0), v.v)
             elif a.type == "parked":
-                out[k] = (*a.pose, 0.0)
+                out[k] = (*a.fixed_pose, 0.0)
             else:
                 s = self.ped_s[k]
-                x, y, h = a.path.pose_at(s)
+                x, y, h = a.walk.pose_at(s)
                 moving = a.v0_mps if (a.crosswalk is None or self.ped_crossing.get(k) == "cross") else 0.0
-                out[k] = (x, y, h, moving if s < a.path.length else 0.0)
+                out[k] = (x, y, h, moving if s < a.walk.length else 0.0)
         return out
 
     def _leader_terms(self, i: int, poses: np.ndarray) -> list[Term]:
@@ -186,8 +186,8 @@ class Sim:
                     found.append((j, s_on - vj.L / 2 - vi.front))
             elif j in vi.static:
                 s_lo, s_hi, d_lo, d_hi = vi.static[j]
-                d_own = self.nudges.d_ref(np.array([s_lo, s_hi]))[0] if i == 0 else np.array([vi.d, vi.d])
-                if s_hi > vi.front - 0.5 and (d_lo < d_own + half).all() and (d_hi > d_own - half).all():
+                d_span = self.nudges.d_ref(np.array([s_lo, s_hi]))[0] if i == 0 else np.array([vi.d, vi.d])
+                if s_hi > vi.front - 0.5 and (d_lo < d_span + half).all() and (d_hi > d_span - half).all():
                     found.append((j, s_lo - vi.front))
             else:
                 project.append(j)
@@ -368,7 +368,7 @@ class Sim:
         for k in self.ped_s:
             a = self.agents[k]
             if a.crosswalk is None:
-                self.ped_s[k] = min(self.ped_s[k] + a.v0_mps * self.dt, a.path.length)
+                self.ped_s[k] = min(self.ped_s[k] + a.v0_mps * self.dt, a.walk.length)
                 continue
             st = self.ped_crossing[k]
             if st == "wait" and a.want_cross_at_s is not None and t >= a.want_cross_at_s:
@@ -380,8 +380,8 @@ class Sim:
                 if not blocked:
                     self.ped_crossing[k] = st = "cross"
             if st == "cross":
-                self.ped_s[k] = min(self.ped_s[k] + a.v0_mps * self.dt, a.path.length)
-                if self.ped_s[k] >= a.path.length:
+                self.ped_s[k] = min(self.ped_s[k] + a.v0_mps * self.dt, a.walk.length)
+                if self.ped_s[k] >= a.walk.length:
                     self.ped_crossing[k] = "done"
 
 

@@ -36,6 +36,20 @@ class AgentSpec:
     crosswalk: int | None = None  # pedestrians: the crosswalk they mean to cross
     want_cross_at_s: float | None = None  # None: never crosses (stands or walks the sidewalk)
 
+    @property
+    def fixed_pose(self) -> tuple[float, float, float]:
+        """A parked car's (x, y, yaw)."""
+        if self.pose is None:
+            raise ValueError(f"agent {self.id} ({self.type}) has no fixed pose: only parked cars have one")
+        return self.pose
+
+    @property
+    def walk(self) -> Path:
+        """A pedestrian's (or a parked car's) path."""
+        if self.path is None:
+            raise ValueError(f"agent {self.id} ({self.type}) has no path of its own: vehicles follow their route")
+        return self.path
+
 
 @dataclass(eq=False)
 class ScenarioSpec:
