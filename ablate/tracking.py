@@ -1,4 +1,5 @@
-"""MLflow tracking: the one module that imports mlflow (lazily: it costs over a second).
+"""MLflow tracking: the one module that imports mlflow (lazily: it costs over a second), so one module past
+300 lines: everything that speaks to the store is here.
 
 - The default store is an absolute sqlite URI under the runs folder (MLflow 3 resolves a relative one
   against the current directory, and refuses the plain file store).

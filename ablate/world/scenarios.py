@@ -1,4 +1,5 @@
-"""Seeded scenario specs: one builder per kind, mixed with a second kind and distractors."""
+"""Seeded scenario specs: one builder per kind, mixed with a second kind and distractors. One module, past 300
+lines, because the builders share one placement state (`Builder`: the map, the lanes taken, the gaps kept)."""
 
 from __future__ import annotations
 

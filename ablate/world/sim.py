@@ -7,7 +7,8 @@ unprotected turns, and records which term bound its plan at every step: the caus
 
 The vehicle model and IDM are in `vehicle.py`, the ego's lateral control in `lateral.py`; this module holds the
 scene's run: set-up (who may meet whom, where turns conflict), the constraint terms that produce the causes
-(leaders, stop lines, crosswalks, yields), the decision, and the step.
+(leaders, stop lines, crosswalks, yields), the decision, and the step. It stays one module, past 300 lines,
+because those terms read and write one per-step state (the vehicles, the pedestrians' phases, the lights).
 """
 
 from __future__ import annotations
