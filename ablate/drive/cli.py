@@ -92,7 +92,10 @@ def drive_run(name: str, app, model, cl, out: Path):
 
         drive_strips(policy, world, app.raster, model.grid.stride, app.interpret.panel_seed, cl.horizon_s,
                      cl.strip_every, app.interpret.tile_px, out)
+    from ablate.world import KINDS
+
     per_scene = {f"closed_loop_{m}": np.array([r[m] for r in mine.rows], np.float32) for m in METRICS}
+    per_scene["closed_loop_kind"] = np.array([KINDS.index(k) for k in sc.kinds], np.int64)  # for `where: <kind>`
     return evaluate.table([*refs, mine]), metrics, csv.parent, per_scene
 
 

@@ -77,16 +77,23 @@ def load_config(path: Path) -> ClaimsConfig:
     return ClaimsConfig(raw.get("alpha", 0.05), raw.get("min_seeds", 3), [Claim(**c) for c in raw["claims"]])
 
 
-def _mask(samples: dict[str, np.ndarray], where: str | None, kinds: tuple[str, ...], n: int) -> np.ndarray:
-    """Which of a metric's n values count (closed-loop metrics have one per driven scene, not per test sample)."""
+def _mask(samples: dict[str, np.ndarray], where: str | None, kinds: tuple[str, ...], metric: str) -> np.ndarray:
+    """Which of a metric's values count. A closed-loop metric (closed_loop_*) has one value per driven scene,
+    not per test sample: only a scenario kind selects among those (closed_loop_kind)."""
+    n = len(samples[metric])
     if where is None:
         return np.ones(n, bool)
+    driven = metric.startswith("closed_loop_")
+    if where in kinds:
+        kind = samples["closed_loop_kind" if driven else "kind"].astype(int)
+        return kind == kinds.index(where)
+    if where in ("nonroad", "decision", "rest") and driven:
+        raise ValueError(f"claims: `where: {where}` selects open-loop test samples; {metric} has one value per "
+                         f"driven scene: use a scenario kind ({', '.join(kinds)}) or no `where`")
     if where in ("nonroad", "decision"):
         return samples[where].astype(bool)
     if where == "rest":
         return ~samples["decision"].astype(bool)
-    if where in kinds:
-        return samples["kind"].astype(int) == kinds.index(where)
     raise ValueError(f"claims: unknown `where: {where}`; valid: nonroad, decision, rest, {', '.join(kinds)}")
 
 
@@ -103,7 +110,7 @@ def paired_effects(runs: dict[str, dict[int, dict[str, np.ndarray]]], c: Claim,
             raise ValueError(f"claims: {c.a} and {c.b} seed {s} were tested on different splits "
                              f"({len(xa[c.metric])} vs {len(xb[c.metric])} samples); compare runs of one sweep")
         d = xa[c.metric].astype(float) - xb[c.metric].astype(float)
-        ok = np.isfinite(d) & _mask(xa, c.where, kinds, len(d))
+        ok = np.isfinite(d) & _mask(xa, c.where, kinds, c.metric)
         if ok.any():
             effects.append(float(d[ok].mean()))
             scenes.append(int(ok.sum()))

@@ -75,3 +75,26 @@ def test_the_shipped_claims_load_and_name_real_variants():
 def test_an_unknown_subset_is_refused():
     with pytest.raises(ValueError, match="unknown `where"):
         verdict(runs(0.1), where="tuesday")
+
+
+def test_a_closed_loop_claim_per_kind_pairs_the_driven_scenes_of_that_kind():
+    """Closed-loop values are one per driven scene (40, not the 200 test samples): `where: <kind>` selects them
+    by the driven scenes' own kinds, and an open-loop subset is refused in one line."""
+    data, n = runs(0.0), 40
+    rng = np.random.default_rng(1)
+    for s in data["A"]:
+        kind = np.arange(n) % 3  # the driven scenes' kinds: the first three of KINDS
+        base = rng.uniform(0, 1, n)
+        for v in ("A", "B"):
+            worse = np.where(kind == 1, 0.3, 0.0) if v == "B" else 0.0
+            data[v][s] |= {"closed_loop_score": base + worse + rng.normal(0, 0.01, n), "closed_loop_kind": kind}
+
+    def claim(where):
+        cfg = ClaimsConfig(0.05, 3, [Claim("B worse", "closed_loop_score", "B", "A", "greater", 0.0, where)])
+        return evaluate_claims(data, cfg, KINDS)[0]
+
+    r = claim(KINDS[1])
+    assert r.verdict == "holds" and r.scenes == len(range(1, n, 3)) and math.isclose(r.effect, 0.3, abs_tol=0.02)
+    assert claim(KINDS[0]).verdict == "inconclusive"
+    with pytest.raises(ValueError, match="one value per driven scene"):
+        claim("nonroad")

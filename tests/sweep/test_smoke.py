@@ -32,6 +32,14 @@ def test_the_smoke_sweep_trains_all_six_variants(smoke):
     for v in VARIANTS:
         assert f"| {v} | 1 |" in res.stdout
     assert "attention on the cause per scenario kind" in res.stdout
+    from ablate.sweep.samples import read_samples
+    from ablate.world import KINDS
+
+    s, _, _ = children(tmp)
+    for r in kids[0]:  # the closed loop's per-scene values, with each driven scene's kind, for the claims
+        x = read_samples(s, r.info.run_id)
+        assert x is not None and len(x["closed_loop_score"]) == len(x["closed_loop_kind"]) == 8, r.data.tags["ablate.variant"]
+        assert set(x["closed_loop_kind"]) <= set(range(len(KINDS))) and len(x["ade"]) > 8
 
 
 def _open(data: bytes, name: str) -> Image.Image:
