@@ -84,7 +84,7 @@ def drive_run(name: str, app, model, cl, out: Path):
     csv = evaluate.write_rows(out / "scenes.csv", sc, [*refs, mine])
     if hook is not None:
         metrics.update(hook.metrics())
-        write_dicts(out / "attention.csv", hook.steps)
+        evaluate.write_csv(out / "attention.csv", hook.steps)
     if cl.counterfactuals:
         metrics.update(evaluate.counterfactuals(policy, world, sc, mine, cl, hook, app.raster, model.grid.stride))
     if hook is not None and cl.strips:  # the panel seeds lie outside every split (AppConfig checks it)
@@ -97,16 +97,6 @@ def drive_run(name: str, app, model, cl, out: Path):
     per_scene = {f"closed_loop_{m}": np.array([r[m] for r in mine.rows], np.float32) for m in METRICS}
     per_scene["closed_loop_kind"] = np.array([KINDS.index(k) for k in sc.kinds], np.int64)  # for `where: <kind>`
     return evaluate.table([*refs, mine]), metrics, csv.parent, per_scene
-
-
-def write_dicts(path: Path, rows: list[dict]) -> None:
-    import csv
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["seed"])
-        w.writeheader()
-        w.writerows(rows)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -86,14 +86,19 @@ def run_metrics(model_drives: Drives, refs: list[Drives], policy: ModelPolicy | 
 
 def write_rows(path: Path, sc: Scenes, all_drives: list[Drives]) -> Path:
     """One row per scene and policy: seed, kind, causes, why it ended, every metric."""
+    write_csv(path, [{"policy": dr.policy, "seed": seed, "kind": kind, "causes": "+".join(causes), "ended": d.end or "",
+                      **{m: f"{row[m]:.4g}" for m in METRICS}}
+                     for dr in all_drives for seed, kind, causes, d, row in zip(sc.seeds, sc.kinds, sc.causes, dr.drives, dr.rows)])
+    return path
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    """Rows of one shape as a CSV with a header (the first row's keys)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["policy", "seed", "kind", "causes", "ended", *METRICS])
-        for dr in all_drives:
-            for seed, kind, causes, d, row in zip(sc.seeds, sc.kinds, sc.causes, dr.drives, dr.rows):
-                w.writerow([dr.policy, seed, kind, "+".join(causes), d.end or "", *(f"{row[m]:.4g}" for m in METRICS)])
-    return path
+        w = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["seed"])
+        w.writeheader()
+        w.writerows(rows)
 
 
 def table(all_drives: list[Drives]) -> str:
