@@ -39,9 +39,9 @@ def judge(drive: Drive, reference: Drive, stuck_s: float = 3.0) -> dict[str, flo
     T = slice(now, end + 1)
     ego = drive.tracks[0, T]  # (n, 4) world x, y, yaw, v
     path, veh = drive.ego.path, drive.ego
-    s, d = path.project(ego[:, :2])
-    front = s + veh.L / 2
-    whole_front = path.project(drive.tracks[0, : end + 1, :2])[0] + veh.L / 2
+    whole_s, whole_d = path.project(drive.tracks[0, : end + 1, :2])  # the recorded past too (a stop before t = 0)
+    s, d = whole_s[now:], whole_d[now:]
+    front, whole_front = s + veh.L / 2, whole_s + veh.L / 2
     out: dict[str, float] = {}
     hit = _first_collision(drive, T)
     out["collision"] = float(hit is not None)
