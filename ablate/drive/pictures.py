@@ -18,7 +18,7 @@ from ablate.drive.rules import RULES, judge
 from ablate.interpret import maps
 from ablate.interpret.artifacts import Painter, write_json
 from ablate.interpret.scenes import Sample, footprint
-from ablate.raster.render import Renderer, to_ego_frame
+from ablate.raster.render import to_ego_frame
 from ablate.world import KINDS
 from ablate.world.config import WorldConfig
 from ablate.world.scenarios import build_spec
@@ -26,18 +26,18 @@ from ablate.world.scene import Scene
 
 
 class Frames:
-    """A step hook that keeps, per drive, every `every`-th step's input, attention and step index."""
+    """A step hook that keeps, per drive, every `every`-th step's input (as the model saw it), attention and
+    step index."""
 
-    def __init__(self, raster, every: int) -> None:
-        self.raster, self.every = raster, every
+    def __init__(self, every: int) -> None:
+        self.every = every
         self.frames: dict[tuple[int, str], list[tuple[int, np.ndarray, np.ndarray]]] = {}
 
-    def __call__(self, drives: list[Drive], policy) -> None:
-        for d, att in zip(drives, policy.attention):
+    def __call__(self, drives: list[Drive], policy: ModelPolicy) -> None:
+        for d, inputs, att in zip(drives, policy.inputs, policy.attention):
             step = d.step - 1
             if att is None or (step - d.now) % self.every:
                 continue
-            inputs = Renderer(Scene(d.spec, d.cfg, d.result, step, 0.0), self.raster).render(targets=False).inputs
             self.frames.setdefault((d.spec.seed, d.spec.kind), []).append((step, inputs, att))
 
 
@@ -45,7 +45,7 @@ def drive_strips(policy: ModelPolicy, world: WorldConfig, raster, stride: int, p
                  every: int, tile_px: int, out: Path) -> list[dict]:
     specs = [build_spec(panel_seed + i, world, kind) for i, kind in enumerate(KINDS)]  # panel scene 0 of each kind
     refs = run(specs, world, Expert(), horizon_s)
-    hook = Frames(raster, every)
+    hook = Frames(every)
     drives = run(specs, world, policy, horizon_s, on_step=hook)
     paint, K = Painter(raster, stride, tile_px), world.future_steps
     (out / "drives").mkdir(parents=True, exist_ok=True)

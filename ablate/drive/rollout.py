@@ -199,6 +199,7 @@ class ModelPolicy:
             model = model.to(memory_format=torch.channels_last)
         self.name, self.model, self.raster, self.channels_last = name, model.eval(), raster, channels_last
         self.attention: list[np.ndarray | None] = []  # the last step's attention per drive, (h, w), if any
+        self.inputs: list[np.ndarray] = []  # the last step's input per drive, (C, H, W) uint8
         self.render_s = self.model_s = 0.0
         self._renderers: dict[Drive, Renderer] = {}  # per live drive: its static canvas, redrawn when left
 
@@ -215,7 +216,8 @@ class ModelPolicy:
         t0 = time.perf_counter()
         rasters = [self._render(d) for d in drives]
         self._renderers = {d: self._renderers[d] for d in drives}
-        x = torch.from_numpy(np.stack([r.inputs for r in rasters]))
+        self.inputs = [r.inputs for r in rasters]
+        x = torch.from_numpy(np.stack(self.inputs))
         v = torch.tensor([float(r.ego_past[-1, 3]) for r in rasters], dtype=torch.float32)
         if self.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
