@@ -42,7 +42,7 @@ lint: env
 	$(BIN)/python scripts/import_cycles.py
 
 test: lint services
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=15
 
 # The fast tier: no services, no slow tests (under two minutes on two cores).
 test-fast: lint

@@ -130,5 +130,7 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
         key = (lambda x: f"{x}.{prefix[:-1]}") if prefix.endswith(".") else (lambda x: f"{prefix}{x}")
         a, c = _finite_mean(cat["ade"][m]), _finite_mean(cat["cv_ade"][m])
         out_metrics.update({key("ade"): a, key("cv_ade"): c, key("ade_ratio"): a / c if c > RATIO_FLOOR_M else float("nan")})
+        if prefix in ("decision_", "rest_"):  # the decoder's error decomposed on each: where the loss to CV comes from
+            out_metrics.update({f"{prefix}{k}": _finite_mean(cat[k][m]) for k in ("ade_centre", "ade_true_cell", "ade_soft")})
     out_metrics["decision_share"] = float(decision.float().mean())
     return out_metrics

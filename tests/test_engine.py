@@ -225,3 +225,16 @@ def test_the_gpu_preset_without_a_gpu_trains_on_the_cpu_in_fp32_and_says_so(data
     assert "trainer.device=auto found no GPU: training on the CPU in fp32" in caplog.text
     assert "trainer.channels_last is off for this model" in caplog.text and "features.stages.0.0.skip.0" in caplog.text
     assert all(p.is_contiguous() for p in m.parameters())
+
+
+def test_the_subset_metrics_are_the_per_sample_values_averaged_over_each_subset(data):
+    """decision_* and rest_* (ADE, constant velocity's, each decoder's) recompute from the per-sample values."""
+    seed_everything(0, 2)
+    m = _model("A")
+    samples: dict = {}
+    ev = evaluate(m, [_batch(data["train"], 8)], LossWeights(), 0.2, samples=samples)
+    dec = samples["decision"].astype(bool)
+    assert dec.any() and not dec.all(), dec  # the eight scenes hold both kinds of sample
+    for prefix, sel in (("decision_", dec), ("rest_", ~dec)):
+        for k in ("ade", "cv_ade", "ade_centre", "ade_true_cell", "ade_soft"):
+            assert math.isclose(ev[prefix + k], float(samples[k][sel].mean()), rel_tol=1e-5), prefix + k

@@ -48,6 +48,11 @@ DIAGNOSTICS = {
     "test.ade_k10": "ADE k=10",
     "test.cv_ade_k10": "CV k=10",
     "test.decision_share": "decision share",
+    # the rest (steady driving, where constant velocity is nearly exact): is the loss to CV the cell or the offset?
+    "test.rest_ade": "rest: argmax + offset",
+    "test.rest_ade_centre": "rest: zero offset",
+    "test.rest_ade_true_cell": "rest: true cell + offset",
+    "test.rest_cv_ade": "rest: CV",
 }
 PER_STEP = re.compile(r"test\.(ade|cv_ade|top1)_k\d+")  # in the CSV
 # the closed-loop table: the rules as rates over scenes, progress and score as means (ablate/drive/rules.py)
