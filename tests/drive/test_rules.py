@@ -4,6 +4,7 @@ A hand-made drive is the expert's drive of a scene with the ego's recorded track
 other agents as they moved for the expert): the rules read only the record, so this is what they judge."""
 
 import numpy as np
+import pytest
 
 from ablate.drive.rollout import Drive, Expert, run
 from ablate.drive.rules import RULES, judge
@@ -34,6 +35,7 @@ def fired(metrics: dict[str, float]) -> set[str]:
     return {r for r in RULES if metrics[r]}
 
 
+@pytest.mark.slow  # seconds: the fast tier stays under two minutes
 def test_the_expert_breaks_no_rule_on_every_kind():
     for kind in ("cruise", "curve", "lead_vehicle", "traffic_light", "stop_sign", "crosswalk", "parked_cars",
                  "unprotected_turn"):

@@ -51,6 +51,7 @@ def test_every_parameter_receives_a_gradient(name):
     assert not dead, dead
 
 
+@pytest.mark.slow  # seconds: the fast tier stays under two minutes
 def test_presets_hold_the_papers_modules():
     """conf/variant/ against the paper's Fig. 6 table."""
     assert VARIANTS == ("A", "B", "C", "D", "E", "F")

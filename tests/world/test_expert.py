@@ -19,6 +19,7 @@ def test_expert_invariants_hold(kind, world):
     assert not bad, f"{kind}: {bad}"
 
 
+@pytest.mark.slow  # seconds: the fast tier stays under two minutes
 def test_invariants_hold_for_mixed_scenes_with_more_traffic():
     cfg = WorldConfig(distractor_vehicles=[6, 10], distractor_pedestrians=[4, 6], mix_prob=0.8)
     bad = {s: v for s in range(1000, 1080) if (v := violations(generate(s, cfg)))}
@@ -54,6 +55,7 @@ def test_checker_flags_overlap_and_speeding(world):
     assert any("overlaps" in x for x in v) and any("above the limit" in x for x in v)
 
 
+@pytest.mark.slow  # seconds: the fast tier stays under two minutes
 def test_expert_stops_at_red_and_at_stop_signs(world):
     red = [generate(s, world, "traffic_light") for s in range(60)]
     stopped = [s for s in red if s.mode == "red" and s.ego_future[:, 3].min() < 0.05]
@@ -83,6 +85,7 @@ def test_expert_nudges_around_parked_cars_or_stops_behind(world):
     assert nudged > 0 and stopped_behind > 0, (nudged, stopped_behind)
 
 
+@pytest.mark.slow  # seconds: the fast tier stays under two minutes
 def test_unprotected_turn_yields_to_oncoming_traffic(world):
     scenes = [generate(s, world, "unprotected_turn") for s in range(60)]
     yielding = [sc for sc in scenes if any(c.kind == "oncoming_vehicle" for c in sc.causes)]
