@@ -17,9 +17,8 @@ from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBase
 
 from ablate.data.cache import DataConfig
 from ablate.drive.config import ClosedLoopConfig
-from ablate.recipe import OptimConfig, TrainerConfig
 from ablate.interpret.config import InterpretConfig
-from ablate.recipe import LossWeights
+from ablate.recipe import LossWeights, OptimConfig, TrainerConfig
 from ablate.models.config import ModelConfig
 from ablate.raster import RasterConfig
 from ablate.tracking import TrackingConfig

@@ -73,6 +73,7 @@ def drive_run(name: str, app, model, cl, out: Path):
     from ablate.drive.causes import AttentionOverDrive
     from ablate.drive.rollout import ModelPolicy
     from ablate.drive.rules import METRICS
+    from ablate.world import KINDS
 
     world = split_world(app.world, app.data, "test")
     sc = evaluate.scenes(world, app.data.test.seed_start, cl)
@@ -92,8 +93,6 @@ def drive_run(name: str, app, model, cl, out: Path):
 
         drive_strips(policy, world, app.raster, model.grid.stride, app.interpret.panel_seed, cl.horizon_s,
                      cl.strip_every, app.interpret.tile_px, out)
-    from ablate.world import KINDS
-
     per_scene = {f"closed_loop_{m}": np.array([r[m] for r in mine.rows], np.float32) for m in METRICS}
     per_scene["closed_loop_kind"] = np.array([KINDS.index(k) for k in sc.kinds], np.int64)  # for `where: <kind>`
     return evaluate.table([*refs, mine]), metrics, csv.parent, per_scene

@@ -17,7 +17,7 @@ import numpy as np
 
 from ablate.raster.channels import RasterConfig, channel_names, target_names
 from ablate.raster.frame import ego_px
-from ablate.world.geometry import box_corners
+from ablate.world.geometry import box_corners, wrap_angle
 from ablate.world.map import light_strip, stop_line_polygon, stop_sign_position
 from ablate.world.scene import Scene
 
@@ -47,6 +47,13 @@ def ego_matrix(pose: np.ndarray, cfg: RasterConfig) -> np.ndarray:
     return np.array([[s * k, -c * k, cx - (x * s - y * c) * k],
                      [-c * k, -s * k, cy + (x * c + y * s) * k],
                      [0.0, 0.0, 1.0]])
+
+
+def view_corners(to: np.ndarray, pose: np.ndarray, cfg: RasterConfig) -> np.ndarray:
+    """(4, 2) the view's corners at `pose` (one pixel outside it), mapped by `to` (a 3x3 affine of world points)."""
+    n = cfg.size_px
+    px = np.array([[-1, -1, 1], [n, -1, 1], [n, n, 1], [-1, n, 1]], dtype=np.float64)
+    return (px @ (to @ np.linalg.inv(ego_matrix(pose, cfg))).T)[:, :2]
 
 
 def to_ego_frame(pose: np.ndarray, tracks: np.ndarray) -> np.ndarray:
@@ -152,12 +159,11 @@ class Renderer:
     def _build_canvas(self) -> None:
         """One canvas for all frames, at the raster's scale, turned to the ego's mean heading: each frame's
         warp is then close to a translation, which reads the canvas row by row (cache-friendly)."""
-        cfg, n = self.cfg, self.cfg.size_px
+        cfg = self.cfg
         poses = self.scene.sim.tracks[0, self.frames]
         mean_yaw = float(np.arctan2(np.sin(poses[:, 2]).mean(), np.cos(poses[:, 2]).mean()))
         base = ego_matrix(np.array([0.0, 0.0, mean_yaw]), cfg)
-        px = np.array([[-1, -1, 1], [n, -1, 1], [n, n, 1], [-1, n, 1]], dtype=np.float64)
-        corners = np.concatenate([(px @ (base @ np.linalg.inv(ego_matrix(p, cfg))).T)[:, :2] for p in poses])
+        corners = np.concatenate([view_corners(base, p, cfg) for p in poses])
         lo, hi = np.floor(corners.min(0)) - 2, np.ceil(corners.max(0)) + 2
         lo, hi = lo - np.ceil(self.reach_m / cfg.m_per_px), hi + np.ceil(self.reach_m / cfg.m_per_px)
         self.canvas_m = np.array([[1.0, 0.0, -lo[0]], [0.0, 1.0, -lo[1]], [0.0, 0.0, 1.0]]) @ base
@@ -176,12 +182,9 @@ class Renderer:
         if self.naive:
             self.scene = scene
             return True
-        turn = (float(scene.ego_pose[2]) - self._canvas_yaw + np.pi) % (2 * np.pi) - np.pi
-        if abs(turn) > max_turn_rad:
+        if abs(float(wrap_angle(float(scene.ego_pose[2]) - self._canvas_yaw))) > max_turn_rad:
             return False
-        n = self.cfg.size_px
-        px = np.array([[-1, -1, 1], [n, -1, 1], [n, n, 1], [-1, n, 1]], dtype=np.float64)
-        corners = (px @ (self.canvas_m @ np.linalg.inv(ego_matrix(scene.ego_pose, self.cfg))).T)[:, :2]
+        corners = view_corners(self.canvas_m, scene.ego_pose, self.cfg)
         if (corners < 0).any() or (corners > self._canvas_px).any():
             return False
         self.scene = scene
