@@ -10,7 +10,7 @@ import torch
 from torch.nn import functional as F
 
 from ablate.models.driver import DriverOutput
-from ablate.models.grid import Grid
+from ablate.models.grid import Grid, around
 from ablate.raster.channels import target_names
 from ablate.recipe import LossWeights
 
@@ -75,8 +75,12 @@ def waypoint_l1(out: DriverOutput, t: Targets) -> torch.Tensor:
 
 
 def offset(out: DriverOutput, t: Targets) -> torch.Tensor:
-    """L1 of the sub-cell offset, read at the expert's cell (ChauffeurNet)."""
-    return (_at(out.offset, t.cell) - t.offset).abs().mean()
+    """L1 of the offset at the expert's cell (ChauffeurNet) and, with model.offset_reach r > 0, at every cell
+    within r of it, each trained to point at the expert's waypoint: whichever of them the decoder's argmax
+    picks, its offset leads there (a waypoint near a cell's edge is otherwise lost to the neighbour's centre)."""
+    h, w = out.offset.shape[-2:]
+    target, mask = around(t.cell, t.offset, out.offset_reach, h, w)  # (B, K, 2, h, w), (B, K, h, w)
+    return ((out.offset - target).abs() * mask.unsqueeze(2)).sum() / (2 * mask.sum())
 
 
 def heading(out: DriverOutput, t: Targets) -> torch.Tensor:

@@ -96,7 +96,7 @@ SCHEDULES = ("exp", "cosine")
 @dataclass
 class LossWeights:
     waypoint: float = 1.0
-    offset: float = 5.0  # offsets are in cells (|o| <= 0.5): weighted up to matter next to the cross-entropy
+    offset: float = 5.0  # offsets are in cells (|o| <= model.offset_reach + 0.5): weighted up to matter next to the cross-entropy
     heading: float = 1.0
     speed: float = 0.2
     box: float = 1.0

@@ -67,11 +67,14 @@ class ModelConfig:
     agent_hidden: int = 32
     rnn_kernel: int = 1  # gate convolutions of AgentRNN / PerceptionRNN; 3 costs ~3x and, with ego_speed, adds little
     ego_speed: str = "cv_prior"  # none (ChauffeurNet: speed only through the past poses) | plane | cv_prior
+    offset_reach: int = 1  # cells around the waypoint's whose offsets point at it too (0: ChauffeurNet, its cell only)
     attention_norm: str = "batch"  # the atrous attention's normalisation: batch (the paper) | group
 
     def __post_init__(self) -> None:
         if self.rnn_kernel < 1 or self.rnn_kernel % 2 == 0:
             raise ValueError(f"model.rnn_kernel must be an odd size >= 1, got {self.rnn_kernel}")
+        if self.offset_reach < 0:
+            raise ValueError(f"model.offset_reach must be >= 0 (0: the waypoint's own cell only), got {self.offset_reach}")
         if isinstance(self.feature_net, dict):
             self.feature_net = FeatureNetConfig(**self.feature_net)
         ATTENTION.check(self.attention)

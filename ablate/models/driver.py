@@ -17,7 +17,7 @@ from torch import nn
 from ablate.models import decode
 from ablate.models.bottleneck import Bottleneck
 from ablate.models.config import ModelConfig
-from ablate.models.grid import Grid
+from ablate.models.grid import Grid, around
 from ablate.nn.attention import attend
 
 
@@ -26,7 +26,7 @@ class DriverOutput:
     """The same fields in training and evaluation; None where the variant has no such part."""
 
     waypoint_logits: torch.Tensor  # (B, K, h, w); softmax over h*w is the waypoint heatmap
-    offset: torch.Tensor  # (B, K, 2, h, w) sub-cell offset (column, row) in cells
+    offset: torch.Tensor  # (B, K, 2, h, w) offset (column, row) from each cell's centre, in cells
     heading: torch.Tensor  # (B, K, h, w) radians, ego frame
     speed: torch.Tensor  # (B, K, h, w) m/s
     box_logits: torch.Tensor  # (B, K, h, w) ego box heatmap logits
@@ -37,6 +37,7 @@ class DriverOutput:
     attention: torch.Tensor | None  # (B, h, w) the bottleneck's (or B's) attention, sums to 1
     object_attention: torch.Tensor | None  # (B, h, w) the object branch's attention
     object_logits: torch.Tensor | None  # (B, K, h, w) PerceptionRNN's other-agent box heatmaps
+    offset_reach: int = 0  # model.offset_reach: the cells within this many of the waypoint's own point at it too
 
 
 class Perception(nn.Module):
@@ -70,6 +71,7 @@ class Driver(nn.Module):
                  bottleneck: Bottleneck | None = None, perception: Perception | None = None) -> None:
         super().__init__()
         self.cfg, self.grid, self.steps, self.dt = cfg, grid, steps, dt
+        self.offset_range = cfg.offset_reach + 0.5  # |offset| in cells: a cell's own half, plus its reach
         for name, idx in channels.items():
             self.register_buffer(f"idx_{name}", torch.tensor(idx, dtype=torch.long), persistent=False)
         self.features = features  # F_I
@@ -108,8 +110,9 @@ class Driver(nn.Module):
         """The ego's speed for AgentRNN (a deviation from ChauffeurNet, which gives it only as past poses):
         `plane` adds v / 20 m/s as a state plane; `cv_prior` also adds, per step k, where constant velocity
         would be (a Gaussian of one cell around (v k dt, 0)) as a plane and, scaled by a learnt gain, as a
-        bias of step k's waypoint logits, and makes the offset at constant velocity's cell a residual to its
-        exact position: the model starts at constant velocity and learns the change.
+        bias of step k's waypoint logits, and makes the offsets at constant velocity's cell (and at the cells within
+        model.offset_reach of it) residuals to its exact position: the model starts at constant velocity and learns
+        the change.
         -> (state planes (B, K, c, h, w), logit bias (B, K, h, w), constant velocity's (cell, offset)), None where unused."""
         if self.cfg.ego_speed == "none":
             return None, None, None
@@ -132,11 +135,9 @@ class Driver(nn.Module):
 
     def _decode(self, raw, alpha, alpha_o, object_logits, cv=None) -> DriverOutput:
         b, k, _, h, w = raw.shape
-        logits, offset = raw[:, :, 0], torch.tanh(raw[:, :, 1:3]) * 0.5
-        if cv is not None:  # at constant velocity's cell the offset is a residual to its exact sub-cell position
-            cell, cv_off = cv
-            at = torch.zeros(b, k, h * w, dtype=raw.dtype, device=raw.device).scatter_(2, cell[..., None], 1.0)
-            offset = (offset + at.view(b, k, 1, h, w) * cv_off[..., None, None]).clamp(-0.5, 0.5)  # (B, K, 2, h, w)
+        logits, offset = raw[:, :, 0], torch.tanh(raw[:, :, 1:3]) * self.offset_range
+        if cv is not None:  # near constant velocity's cell the offsets are residuals to its exact position
+            offset = offset + around(*cv, self.cfg.offset_reach, h, w)[0]  # (B, K, 2, h, w)
         heading, speed, box = raw[:, :, 3], raw[:, :, 4], raw[:, :, 5]
         idx = logits.flatten(2).argmax(-1)  # (B, K)
         return DriverOutput(
@@ -145,4 +146,4 @@ class Driver(nn.Module):
             soft_waypoints=decode.soft_argmax(logits, offset, self.grid),
             headings=heading.flatten(2).gather(2, idx[..., None])[..., 0],
             speeds=speed.flatten(2).gather(2, idx[..., None])[..., 0],
-            attention=alpha, object_attention=alpha_o, object_logits=object_logits)
+            attention=alpha, object_attention=alpha_o, object_logits=object_logits, offset_reach=self.cfg.offset_reach)

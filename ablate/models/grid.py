@@ -46,3 +46,16 @@ class Grid:
         row = (ri + 0.5 + offset[..., 1]) * self.stride
         x, y = to_metres(col, row, self.size_px, self.m_per_px, self.ego_ahead_frac)
         return torch.stack([x, y], -1)
+
+
+def around(cell: torch.Tensor, offset: torch.Tensor, reach: int, h: int, w: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """A point given as its flat cell (...) and offset (..., 2), seen from every cell within `reach` cells of its
+    own (a (2 reach + 1)^2 square): its offset from each such cell's centre (..., 2, h, w), zero elsewhere, and
+    the mask of those cells (..., h, w). reach 0: the point's own cell and offset."""
+    ri, ci = cell // w, cell % w
+    dr = ri[..., None, None] - torch.arange(h, device=cell.device)[:, None]  # (..., h, 1) rows from each cell's
+    dc = ci[..., None, None] - torch.arange(w, device=cell.device)[None, :]  # (..., 1, w)
+    mask = (dr.abs() <= reach) & (dc.abs() <= reach)  # (..., h, w)
+    rel = torch.stack([(offset[..., 0, None, None] + dc).expand(mask.shape),
+                       (offset[..., 1, None, None] + dr).expand(mask.shape)], -3)
+    return rel * mask.unsqueeze(-3), mask

@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from ablate.models.grid import Grid
+from ablate.models.grid import Grid, around
 from ablate.nn.registry import Registry
 
 GRID = Grid(size_px=96, m_per_px=0.5, ego_ahead_frac=0.8, stride=4)  # 24 x 24 cells; the ego at row 19.2
@@ -26,6 +26,23 @@ def test_a_point_outside_the_view_clamps_to_the_nearest_border_cell():
     back = GRID.to_metres(cell, off)
     assert back[0, 0] == pytest.approx(GRID.size_px * GRID.ego_ahead_frac * GRID.m_per_px)  # the view's top edge, 38.4 m
     assert back[1, 1] == pytest.approx(-GRID.size_px / 2 * GRID.m_per_px)  # its right edge, -24 m
+
+
+def test_the_cells_around_a_point_point_at_it():
+    # a waypoint straddling a row edge (offset -0.49 rows) and a point in the view's corner cell
+    xy = torch.tensor([[10.02, 0.3], [38.3, 23.9]], dtype=torch.float64)
+    cell, off = GRID.to_cells(xy)
+    rel, mask = around(cell, off, 1, GRID.h, GRID.w)
+    assert rel.shape == (2, 2, GRID.h, GRID.w) and mask.shape == (2, GRID.h, GRID.w)
+    assert mask[0].sum() == 9 and mask[1].sum() == 4  # the corner has only 3 neighbours inside the grid
+    for i in range(2):
+        cells = mask[i].flatten().nonzero()[:, 0]
+        offsets = rel[i].flatten(1)[:, cells].T  # (n, 2)
+        assert torch.allclose(GRID.to_metres(cells, offsets), xy[i].expand(len(cells), 2))  # every one leads there
+        assert (rel[i].flatten(1)[:, ~mask[i].flatten()] == 0).all()
+    own, own_mask = around(cell, off, 0, GRID.h, GRID.w)
+    assert (own_mask.flatten(1).sum(1) == 1).all() and (own_mask.flatten(1).int().argmax(1) == cell).all()
+    assert torch.allclose(own.flatten(2)[torch.arange(2), :, cell], off)
 
 
 def test_a_name_registered_twice_is_refused():
