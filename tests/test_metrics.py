@@ -99,3 +99,24 @@ def test_the_l1_waypoint_loss_is_metres_of_the_soft_argmax():
     out = SimpleNamespace(soft_waypoints=torch.tensor([[[1.0, 0.5]]]))
     t = SimpleNamespace(xy=torch.tensor([[[2.0, 0.0]]]))
     assert math.isclose(losses.waypoint_l1(out, t).item(), 1.5)
+
+
+def test_the_offset_loss_reads_the_expert_s_cell_and_with_reach_its_neighbours():
+    from types import SimpleNamespace
+
+    from ablate import losses
+
+    # a 3 x 3 grid, the waypoint in the centre cell at offset (0.4, -0.2); every predicted offset is zero
+    cell, off = torch.tensor([[4]]), torch.tensor([[[0.4, -0.2]]])
+    t = SimpleNamespace(cell=cell, offset=off)
+    zero = torch.zeros(1, 1, 2, 3, 3)
+    own = losses.offset(SimpleNamespace(offset=zero, offset_reach=0), t)
+    assert math.isclose(own.item(), (0.4 + 0.2) / 2, rel_tol=1e-6)  # ChauffeurNet: the expert's cell only
+    # reach 1: all nine cells, each target the waypoint seen from that cell: (0.4 + dc, -0.2 + dr), dc, dr in -1..1
+    want = sum(abs(0.4 + d) + abs(-0.2 + d) for d in (-1, 0, 1)) * 3 / 18
+    near = losses.offset(SimpleNamespace(offset=zero, offset_reach=1), t)
+    assert math.isclose(near.item(), want, rel_tol=1e-6)
+    exact = zero.clone()  # offsets that point at the waypoint from every neighbour: no loss
+    exact[0, 0, 0] = 0.4 + torch.tensor([-1.0, 0.0, 1.0])[None, :].expand(3, 3) * -1
+    exact[0, 0, 1] = -0.2 + torch.tensor([-1.0, 0.0, 1.0])[:, None].expand(3, 3) * -1
+    assert losses.offset(SimpleNamespace(offset=exact, offset_reach=1), t).item() < 1e-6
