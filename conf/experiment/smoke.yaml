@@ -2,6 +2,7 @@
 # A-F x 1 seed, tiny data and model, two cores: `ablate-train experiment=smoke`
 defaults:
   - override /data: smoke
+  - override /raster: smoke   # 64 px: the smoke sweep proves the path, it does not need the CPU default's detail
   - override /trainer: smoke
   - override /model/feature_net: debug
   - override /hydra/launcher: local   # trainer=smoke runs one thread per job: two jobs at once on two cores
