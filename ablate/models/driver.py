@@ -137,7 +137,8 @@ class Driver(nn.Module):
         b, k, _, h, w = raw.shape
         logits, offset = raw[:, :, 0], torch.tanh(raw[:, :, 1:3]) * self.offset_range
         if cv is not None:  # near constant velocity's cell the offsets are residuals to its exact position
-            offset = offset + around(*cv, self.cfg.offset_reach, h, w)[0]  # (B, K, 2, h, w)
+            cell, cv_off = cv
+            offset = offset + around(cell, cv_off, self.cfg.offset_reach, h, w)[0]  # (B, K, 2, h, w)
         heading, speed, box = raw[:, :, 3], raw[:, :, 4], raw[:, :, 5]
         idx = logits.flatten(2).argmax(-1)  # (B, K)
         return DriverOutput(
