@@ -134,7 +134,7 @@ class Driver(nn.Module):
         return torch.cat([plane, log_prior.exp().unsqueeze(2)], 2), self.prior_gain * log_prior, self.grid.to_cells(cv)
 
     def _decode(self, raw, alpha, alpha_o, object_logits, cv=None) -> DriverOutput:
-        b, k, _, h, w = raw.shape
+        h, w = raw.shape[-2:]
         logits, offset = raw[:, :, 0], torch.tanh(raw[:, :, 1:3]) * self.offset_range
         if cv is not None:  # near constant velocity's cell the offsets are residuals to its exact position
             cell, cv_off = cv

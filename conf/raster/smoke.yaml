@@ -1,9 +1,8 @@
 # The smoke sweep's view: raster=cpu's 48 m x 48 m (38.4 m ahead) at 64 x 64 px, 0.75 m/px - less than half the
 # pixels, so the machinery runs in less time; the figures are not the point.
+defaults:
+  - cpu
+  - _self_
 size_px: 64
 m_per_px: 0.75
-ego_ahead_frac: 0.8
 line_width_m: 0.75
-groups:
-  dense: [roadmap, speed_limit, route, ego_past, ego_box]
-  objects: [objects]
