@@ -47,9 +47,6 @@ class AppConfig:
         if self.seed < 0:
             raise ValueError(f"seed must be >= 0, got {self.seed}")
         self.raster.check_horizon(self.world.speed_limit_mps[1], self.world.horizon_s)
-        from ablate.models.build import check_compatible
-
-        check_compatible(self.model, self.raster)
         if self.closed_loop.enabled and self.closed_loop.scenes > self.data.test.n:
             raise ValueError(f"closed_loop.scenes={self.closed_loop.scenes} exceeds the test split's {self.data.test.n} "
                              "scenes; lower closed_loop.scenes or raise data.test.n")

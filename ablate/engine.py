@@ -65,6 +65,25 @@ def compiled(model: torch.nn.Module) -> torch.nn.Module:
     return torch.compile(model)
 
 
+def hold_freed_memory() -> bool:
+    """Have glibc's malloc keep freed blocks for reuse instead of returning them to the system. By default every
+    activation above its (adaptive) mmap threshold is mapped fresh and faulted in page by page on each step, about
+    30,000 page faults per training step of F at batch 16; held, a few hundred. `python benchmarks/allocator.py`
+    measures it (a few per cent of a CPU step, more for the smaller models). Peak memory is unchanged: the process
+    keeps what it already used. False where the C library has no mallopt (not glibc)."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_THRESHOLD = -1, -2, -3  # malloc.h
+    return all([mallopt(M_MMAP_THRESHOLD, 32 << 20),  # glibc's maximum: blocks below 32 MiB come from the heap
+                mallopt(M_TRIM_THRESHOLD, 1 << 30), mallopt(M_TOP_PAD, 64 << 20)])
+
+
 def torch_device(cfg: TrainerConfig) -> torch.device:
     """trainer.device as a torch device: `auto` is the GPU where torch sees one."""
     if cfg.device == "auto":
@@ -106,14 +125,14 @@ def train_step(model: Driver, batch: dict[str, torch.Tensor], opt: torch.optim.O
 
 def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: OptimConfig, weights: LossWeights,
         tracker: Tracker, dt: float, checkpoint: Path | None = None, snapshot: Path | None = None,
-        samples: dict[str, np.ndarray] | None = None) -> dict[str, float]:
+        samples: dict[str, np.ndarray] | None = None, maps: dict[str, np.ndarray] | None = None) -> dict[str, float]:
     """Adam on optim.schedule; periodic validation; a final test; a checkpoint.
     Seed the model's construction too (`seed_everything` before `build_model`) for a repeatable run.
 
     `snapshot`: every cfg.snapshot_every steps the whole training state (weights, optimiser, schedule, data
     position, random state) is written there, and a fit that finds one resumes from it - a requeued job
-    or an elastically restarted rank continues where the snapshot left off. `samples`, when given, receives
-    the test split's per-sample metrics. Under torch.distributed every
+    or an elastically restarted rank continues where the snapshot left off. `samples` and `maps`, when given,
+    receive the test split's per-sample metrics and its attention maps and waypoints (`evaluate`). Under torch.distributed every
     rank trains on its share of each global batch; only rank 0 evaluates, logs, checkpoints and snapshots."""
     gen = seed_everything(cfg.seed, cfg.threads)
     dist = torch.distributed.is_available() and torch.distributed.is_initialized()
@@ -124,6 +143,8 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
         cfg = dataclasses.replace(cfg, precision="32")
     if device.type == "cuda":
         device = torch.device("cuda", torch.cuda.current_device())  # this rank's GPU (set from LOCAL_RANK)
+    else:
+        hold_freed_memory()
     model = model.to(device)
     if cfg.channels_last and device.type == "cpu" and (hazards := channels_last_hazards(model)):
         log.warning("trainer.channels_last is off for this model: torch %s crashes on a CPU in the weight gradient of "
@@ -143,8 +164,9 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
         wrapped = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
     if cfg.compile:
         wrapped = compiled(wrapped)  # training steps only: evaluation runs the eager model
-    evaluate_on = lambda ds, keep=None: evaluate(model, torch.utils.data.DataLoader(ds, batch_size=cfg.batch_size),
-                                                 weights, dt, cfg.channels_last, cfg.precision, keep)
+    evaluate_on = lambda ds, keep=None, kept_maps=None: evaluate(
+        model, torch.utils.data.DataLoader(ds, batch_size=cfg.batch_size), weights, dt, cfg.channels_last,
+        cfg.precision, keep, kept_maps)
     train_s = wait_s = 0.0  # the training steps' wall time, and the part of it spent waiting for batches
     first_loss, above = None, 0
     for step in range(first, cfg.steps + 1):
@@ -169,7 +191,7 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     steps_run = cfg.steps - first + 1
     timing = {"time/train_s": train_s, "time/loader_wait_frac": wait_s / train_s if train_s else 0.0,
               "train/samples_per_s": steps_run * cfg.batch_size / train_s if train_s else 0.0}
-    final = {f"test/{k}": v for k, v in evaluate_on(test_ds, samples).items()} if rank == 0 else {}
+    final = {f"test/{k}": v for k, v in evaluate_on(test_ds, samples, maps).items()} if rank == 0 else {}
     final.update(timing if rank == 0 and steps_run > 0 else {})
     if rank == 0:
         tracker.log_metrics(final, cfg.steps)

@@ -50,17 +50,21 @@ RATIO_FLOOR_M = 0.01  # ADE / CV is not given (NaN) where CV's ADE is below this
 
 @torch.no_grad()
 def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_last: bool = False,
-             precision: str = "32", samples: dict[str, np.ndarray] | None = None) -> dict[str, float]:
+             precision: str = "32", samples: dict[str, np.ndarray] | None = None,
+             maps: dict[str, np.ndarray] | None = None) -> dict[str, float]:
     """Every metric over a split: the model's and the constant-velocity baseline's ADE/FDE, collision,
     off-road, attention entropy and the causal-attention scores, the loss terms (computed on the CPU), and
     the diagnostics of the decoder: per future step, per decoder, on decision samples and the rest, per
-    scenario kind. `samples`, when given, receives the per-sample values (for paired comparisons)."""
+    scenario kind. `samples`, when given, receives the per-sample values (for paired comparisons); `maps` the
+    per-sample attention maps and decoded waypoints (what the interpretability pass reads, so that it need not
+    run the split again)."""
     device = next(model.parameters()).device
     model.eval()
     grid, K = model.grid, model.steps
     names = target_names(K)
     k0 = names.index("objects_k1")
     rows: dict[str, list[torch.Tensor]] = {}
+    kept: dict[str, list[torch.Tensor]] = {}
 
     def add(name: str, v: torch.Tensor) -> None:
         rows.setdefault(name, []).append(v.detach().float().reshape(len(v), -1).squeeze(1))
@@ -69,6 +73,9 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
         with autocast(device, precision):
             out = model(prepare(batch, channels_last, device), speed(batch, device))
         out = to_float(out, torch.device("cpu"))
+        for name in ("attention", "object_attention", "waypoints"):
+            if maps is not None and getattr(out, name) is not None:
+                kept.setdefault(name, []).append(getattr(out, name))
         t = losses.targets(batch, grid, K, weights.waypoint_sigma)
         _, terms = losses.total(out, t, weights)
         for k, v in terms.items():
@@ -105,6 +112,8 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
             for k, v in metrics.cause_scores(alpha, t.cause).items():
                 add(f"{name}{k}", v)
     cat = {k: torch.cat(v) for k, v in rows.items()}
+    if maps is not None:
+        maps.update({k: torch.cat(v).numpy() for k, v in kept.items()})
     if samples is not None:
         samples.update({k.lstrip("_"): v.numpy() for k, v in cat.items() if not k.startswith("loss_")})
     kind, decision, nonroad = cat.pop("_kind").long(), cat.pop("_decision").bool(), cat.pop("_nonroad").bool()

@@ -135,14 +135,15 @@ def _train(app, out_dir: Path, run, multirun: bool) -> dict[str, float]:
                                  f"({spans[s].n} samples)") for s, p in paths.items()})
     ckpt = out_dir / "model.pt"
     samples: dict = {}  # the test split's per-sample metrics, filled by fit
+    maps: dict = {}  # and its attention maps and waypoints, for the interpretability pass
     final = fit(model, ds["train"], ds["val"], ds["test"], replace(app.trainer, seed=app.seed), app.optim, app.loss,
                 run if run is not None else MemoryTracker(), app.world.dt_s, ckpt if run is not None else None,
-                out_dir / "snapshot.pt", samples)
+                out_dir / "snapshot.pt", samples, maps)
     if run is None:
         return final
     run.log_artifact(ckpt, "checkpoint")
     if app.interpret.enabled and app.model.attention != "none":
-        final.update(_interpret(run, model.cpu(), app, ds["test"], out_dir / "interpret"))
+        final.update(_interpret(run, model.cpu(), app, ds["test"], out_dir / "interpret", maps))
     if app.closed_loop.enabled:
         final.update(_closed_loop(run, model.cpu(), app, out_dir / "closed_loop", samples))
     write_samples(out_dir / SAMPLES_FILE, samples)
@@ -173,7 +174,7 @@ def _closed_loop(run, model, app, out: Path, samples: dict) -> dict[str, float]:
     return metrics
 
 
-def _interpret(run, model, app, test_ds, out: Path) -> dict[str, float]:
+def _interpret(run, model, app, test_ds, out: Path, maps: dict) -> dict[str, float]:
     """The interpretability artifacts, after the checkpoint and the metrics are safe: a failure here is
     logged on the run (tag ablate.interpret_error, interpret_traceback.txt) and the run stays FINISHED."""
     import traceback
@@ -184,7 +185,7 @@ def _interpret(run, model, app, test_ds, out: Path) -> dict[str, float]:
     t0 = time.perf_counter()
     try:
         scores = interpret(model, split_world(app.world, app.data, "test"), app.raster, app.interpret, test_ds, out,
-                           Path(app.data.root) / "interpret")
+                           Path(app.data.root) / "interpret", maps or None)
     except Exception as err:
         log.exception("the interpretability pass failed: %s", err)
         run.set_tag("ablate.interpret_error", f"{err.__class__.__name__}: {err}"[:5000])
@@ -254,15 +255,27 @@ def preflight(argv: list[str]) -> None:
 
     try:
         base, hydra_, swept = expand(argv)
-        app = load(base, hydra_)
+        app = _components(load(base, hydra_))
         for values in swept:
             for v in values:
-                load(base + [v])
+                _components(load(base + [v]))
         if int(os.environ.get("RANK", "0")) == 0:  # under torchrun only rank 0 uses the store
             open_store(app.tracking)
     except (ConfigError, TrackingError) as err:
         print(f"ablate-train: error: {err}", file=sys.stderr)
         sys.exit(2)
+
+
+def _components(app):
+    """What `load` leaves to the model layer (it imports torch): every component's name is registered and the
+    raster gives the channels the model reads."""
+    from ablate.models.build import check_compatible
+
+    try:
+        check_compatible(app.model, app.raster, app.world.past_frames)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    return app
 
 
 @contextlib.contextmanager

@@ -53,3 +53,15 @@ def test_every_experiment_trains_on_its_trainers_device_and_precision():
         t = config.load([f"experiment={name}"]).trainer
         assert (t.device, t.precision) == TRAINERS[trainer], name
 
+
+
+def test_the_config_layer_and_the_data_cli_import_no_torch():
+    """`ablate-data` and anything else that only reads the configuration stay light: no torch, no MLflow."""
+    import subprocess
+    import sys
+
+    code = ("import sys, ablate.config, ablate.data.cli; ablate.config.load(['variant=F']); "
+            "print(sorted(m for m in ('torch', 'mlflow') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "[]", out.stdout

@@ -238,3 +238,36 @@ def test_the_subset_metrics_are_the_per_sample_values_averaged_over_each_subset(
     for prefix, sel in (("decision_", dec), ("rest_", ~dec)):
         for k in ("ade", "cv_ade", "ade_centre", "ade_true_cell", "ade_soft"):
             assert math.isclose(ev[prefix + k], float(samples[k][sel].mean()), rel_tol=1e-5), prefix + k
+
+
+def test_freed_memory_is_held_for_reuse_instead_of_faulted_in_again():
+    """`hold_freed_memory` (fit calls it on a CPU): buffers freed and allocated again come back from the heap, so
+    touching them costs no page faults; under glibc's defaults the freed top of the heap goes back to the system
+    and is faulted in afresh.
+    Counted in a subprocess of its own (the allocator's settings are per process)."""
+    import subprocess
+    import sys
+
+    code = """
+import resource, sys, torch
+from ablate.engine import hold_freed_memory
+if sys.argv[1] == "held":
+    assert hold_freed_memory()
+def faults():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+def step():  # a step's activations: four 16 MiB buffers, touched, then freed together
+    bufs = [torch.ones(4 << 20) for _ in range(4)]
+    del bufs
+for _ in range(3):  # warm-up: glibc's adaptive thresholds settle too
+    step()
+f0 = faults()
+for _ in range(10):
+    step()
+print((faults() - f0) // 10)
+"""
+    per = {}
+    for mode in ("default", "held"):
+        out = subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr[-2000:]
+        per[mode] = int(out.stdout.strip())
+    assert per["held"] < 100 < 1000 < per["default"], per

@@ -11,10 +11,11 @@ __all__ = ["InterpretConfig", "interpret"]
 
 
 def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | str,
-              cache: Path | str | None = None) -> dict[str, float]:
+              cache: Path | str | None = None, maps: dict | None = None) -> dict[str, float]:
     """Write every artifact under `out` for a model with attention; the counterfactual scores (test.cf_*)
     are returned for logging. `cache`: a folder where the scenes (the same for
-    every variant) are kept after the first variant simulated and rendered them."""
+    every variant) are kept after the first variant simulated and rendered them. `maps`: the test split's
+    attention maps and waypoints where the evaluation kept them (`evaluate(maps=...)`), else computed here."""
     from ablate.interpret.artifacts import Painter, episodes, panel
     from ablate.interpret.counterfactual import counterfactuals
     from ablate.interpret.scenes import scenes
@@ -29,7 +30,7 @@ def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | s
     groups = scenes(world, raster, cfg, meta, None if cache is None else Path(cache))
     panel(model, groups["panel"], len(world.kinds), paint, out)
     episodes(model, [groups[f"drive{e}"] for e in range(cfg.episodes)], cfg.strip_every, world.dt_s, paint, out)
-    res = scan(model, test_ds, model.grid.stride)
+    res = scan(model, test_ds, model.grid.stride, maps)
     histogram(res, out, f"attention weights over {len(meta)} test scenes")
     failures(res, test_ds, meta, cfg.failures, paint, out)
     _, summary = counterfactuals(model, groups["pairs"], cfg.pairs_shown, paint, out)

@@ -20,11 +20,12 @@ from ablate.raster import target_names  # noqa: E402
 BINS = np.linspace(-4, 2, 49)  # log10(l * alpha): 0 is uniform
 
 
-def scan(model, ds, stride: int) -> dict[str, np.ndarray]:
-    """Every test sample through the model: maps, waypoints, ADE and the cause scores per sample."""
+def scan(model, ds, stride: int, maps: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    """Every test sample through the model: maps, waypoints, ADE and the cause scores per sample. `maps`: the
+    attention maps and waypoints of this model on `ds` where an evaluation already computed them."""
     names = target_names(model.steps)
     idx = names.index("cause")
-    res = forward(model, ds.arrays["inputs"], ds.arrays["ego_past"][:, -1, 3])  # batches read from the memory map
+    res = dict(maps) if maps else forward(model, ds.arrays["inputs"], ds.arrays["ego_past"][:, -1, 3])  # memory-mapped batches
     expert = np.asarray(ds.arrays["ego_future"])[..., :2]
     res["ade"] = np.linalg.norm(res["waypoints"] - expert, axis=-1).mean(-1)
     res.update(batch_scores(res["attention"], np.asarray(ds.arrays["targets"][:, idx]) > 127, stride))

@@ -23,7 +23,14 @@ def _group(raster: RasterConfig, name: str, past: int) -> list[int]:
 
 
 def check_compatible(model: ModelConfig, raster: RasterConfig, past: int = 5) -> dict[str, list[int]]:
-    """The channel indices each branch reads; raises if the raster cannot give what the model needs."""
+    """The channel indices each branch reads; raises if a component's name is not registered or the raster
+    cannot give what the model needs."""
+    for registry, key in ((ATTENTION, "attention"), (ATTENTION, "object_attention"), (POSENC, "posenc"),
+                          (POOLING, "pooling")):
+        try:
+            registry.check(getattr(model, key))
+        except ValueError as err:
+            raise ValueError(f"model.{key}: {err}") from None
     fn = model.feature_net
     if raster.size_px % fn.stride:
         raise ValueError(f"model.feature_net.stride {fn.stride} does not divide raster.size_px {raster.size_px}; "

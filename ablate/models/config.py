@@ -1,13 +1,11 @@
 """Typed model configuration. Variants A-F are presets of it in conf/variant/ (the only place they are defined,
-composed by `ablate.config.load`); impossible combinations fail here."""
+composed by `ablate.config.load`); impossible combinations fail here. It imports no torch: the component names
+(attention, pooling, positional encoding) are checked against their registries by
+`ablate.models.build.check_compatible`, which `ablate-train` runs before it starts and `build_model` again."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-
-from ablate.models.bottleneck import POOLING
-from ablate.nn.attention import ATTENTION
-from ablate.nn.posenc import POSENC
 
 BOTTLENECKS = ("none", "bottleneck")
 PERCEPTIONS = ("none", "rnn")
@@ -77,20 +75,16 @@ class ModelConfig:
             raise ValueError(f"model.offset_reach must be >= 0 (0: the waypoint's own cell only), got {self.offset_reach}")
         if isinstance(self.feature_net, dict):
             self.feature_net = FeatureNetConfig(**self.feature_net)
-        ATTENTION.check(self.attention)
-        POSENC.check(self.posenc)
-        ATTENTION.check(self.object_attention)
         if self.object_attention == "none":
             raise ValueError("model.object_attention attends over the object features of PerceptionRNN's branch: "
-                             f"choose one of {', '.join(n for n in ATTENTION.names() if n != 'none')}")
+                             "choose an attention kind other than none (conf/model/attention/)")
         _choice("bottleneck", self.bottleneck, BOTTLENECKS)
-        POOLING.check(self.pooling)
         _choice("perception", self.perception, PERCEPTIONS)
         _choice("ego_speed", self.ego_speed, EGO_SPEEDS)
         _choice("attention_norm", self.attention_norm, NORMS)
         if self.bottleneck != "none" and self.attention == "none":
-            raise ValueError("model.bottleneck needs an attention kind: set model.attention to one of "
-                             f"{', '.join(n for n in ATTENTION.names() if n != 'none')}")
+            raise ValueError("model.bottleneck needs an attention kind: set model.attention to a kind other than none "
+                             "(conf/model/attention/)")
         if self.posenc != "none" and self.bottleneck == "none":
             raise ValueError("model.posenc encodes positions for the bottleneck's pooling; without a bottleneck "
                              "it has nothing to do: set model.bottleneck=bottleneck or model.posenc=none")

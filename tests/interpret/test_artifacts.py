@@ -99,3 +99,25 @@ def test_the_scenes_are_made_once_and_a_damaged_cache_is_rebuilt(runs, test_spli
     for name in first:
         assert first[name].rows == again[name].rows
         assert all((a.inputs == b.inputs).all() for a, b in zip(first[name].samples, again[name].samples))
+
+
+def test_the_test_evaluation_s_maps_are_what_the_scan_would_compute(test_split):
+    """The interpretability pass reads the attention maps the test evaluation kept instead of running the split
+    again: they must be the same maps, waypoints and scores."""
+    import numpy as np
+    import torch
+
+    from ablate.evaluation import evaluate
+    from ablate.interpret.testsplit import scan
+    from ablate.recipe import LossWeights
+
+    app, _, ds = test_split
+    torch.manual_seed(0)
+    model = build_model(load(["variant=F", "model/feature_net=debug"]).model, app.raster, app.world)
+    maps: dict = {}
+    evaluate(model, torch.utils.data.DataLoader(ds, batch_size=5), LossWeights(), app.world.dt_s, maps=maps)
+    assert set(maps) == {"attention", "object_attention", "waypoints"} and len(maps["attention"]) == len(ds)
+    kept, fresh = scan(model, ds, model.grid.stride, maps), scan(model, ds, model.grid.stride)
+    assert set(kept) == set(fresh)
+    for k in fresh:
+        np.testing.assert_allclose(kept[k], fresh[k], rtol=1e-4, atol=1e-5, err_msg=k)

@@ -10,6 +10,7 @@ from ablate.recipe import LossWeights
 from ablate.config import VARIANTS, model_config
 from ablate.models import ModelConfig, build_model
 from ablate.models.bottleneck import POOLING
+from ablate.models.build import check_compatible
 from ablate.nn import ATTENTION, fourier_basis, spatial_softmax
 from ablate.raster import RasterConfig
 from ablate.world import WorldConfig
@@ -126,14 +127,16 @@ def test_grid_round_trip():
 @pytest.mark.parametrize("kw, message", [
     ({"posenc": "fourier"}, "model.posenc encodes positions for the bottleneck"),
     ({"bottleneck": "bottleneck"}, "model.bottleneck needs an attention kind"),
-    ({"attention": "global"}, "unknown attention kind 'global'; valid: none, mlp, local, atrous"),
-    ({"pooling": "median"}, "unknown pooling 'median'; valid: mean, sum, weighted, max"),
+    ({"attention": "global"}, "model.attention: unknown attention kind 'global'; valid: none, mlp, local, atrous"),
+    ({"pooling": "median"}, "model.pooling: unknown pooling 'median'; valid: mean, sum, weighted, max"),
+    ({"posenc": "learned", "attention": "mlp", "bottleneck": "bottleneck"}, "model.posenc: unknown positional encoding"),
     ({"perception": "rnn"}, "model.perception feeds A_O into the bottleneck branch"),
     ({"rnn_kernel": 2}, "model.rnn_kernel must be an odd size"),
 ])
 def test_impossible_combinations_are_refused(kw, message):
+    """Combinations fail as the config is made; unregistered names where the model layer checks it."""
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
-        ModelConfig(**kw)
+        check_compatible(ModelConfig(**kw), RasterConfig())
 
 
 def test_build_refuses_what_the_raster_cannot_give():

@@ -42,6 +42,8 @@ BAD = [
     (["tracking.uri=sqlite:////etc/passwd"], "the tracking store /etc/passwd exists but is not an SQLite database"),
     (["hydra/launcher=fast"], "Could not find 'hydra/launcher/fast'; available options: basic, joblib, local"),
     (["seed=-1"], "seed must be >= 0, got -1"),
+    (["variant=B", "model.attention=global"], "model.attention: unknown attention kind 'global'; valid: none, mlp"),
+    (["-m", "variant=F", "model.pooling=mean,median"], "model.pooling: unknown pooling 'median'"),
 ]
 
 
