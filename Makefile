@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: env system-deps services smoke ui server lint test test-fast bench bench-launchers clean
+.PHONY: env system-deps services smoke ui server lint test test-fast bench bench-launchers image base-image lock clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,18 @@ ui: env
 # The MLflow tracking server on PostgreSQL (scripts/mlflow-server.sh; ABLATE_DB_URI etc. configure it).
 server: env
 	BIN=$(BIN) bash scripts/mlflow-server.sh
+
+# The CPU image (docker/Dockerfile): docker where a Docker engine answers, else buildah. BASE=<image> builds on
+# another base: `make base-image` makes one from Debian's packages for a machine that reaches no registry.
+image:
+	BASE="$(BASE)" bash scripts/image.sh ablate:cpu
+
+base-image:
+	bash scripts/base-image.sh
+
+# docker/constraints.txt: the image's packages pinned, resolved from pyproject.toml
+lock: env
+	PY=$(BIN)/python bash scripts/lock.sh
 
 # What the tests drive for real: Chromium, PostgreSQL, SLURM (Debian packages, installed when missing),
 # then PostgreSQL and a single-node SLURM cluster started (as root).

@@ -1,7 +1,7 @@
 # PostgreSQL + the MLflow tracking server on it + a trainer that runs the smoke sweep against the server.
-#   docker compose -f docker/compose.yaml up --build
-# The UI: http://127.0.0.1:5000 (published on the loopback interface only).
-name: ablate
+#   docker compose -p ablate -f docker/compose.yaml up --build
+# The UI: http://127.0.0.1:5000 (published on the loopback interface only). The project name is given with -p: the
+# file keeps to the Compose specification's schema (tests/docker/compose_spec.json), which has no top-level `name`.
 
 services:
   postgres:

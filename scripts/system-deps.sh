@@ -3,12 +3,15 @@
 #   chromium            the sweep's HTML page is opened in a real headless browser
 #   postgresql          the MLflow tracking server's store
 #   slurm-wlm, munge    a single-node SLURM cluster for the submitit launcher
+#   buildah, mmdebstrap the CPU image is built (on a base made from Debian's packages) and run
 set -euo pipefail
 need=()
 command -v chromium >/dev/null 2>&1 || need+=(chromium)
 ls /usr/lib/postgresql/*/bin/pg_ctl >/dev/null 2>&1 || need+=(postgresql)
 command -v slurmctld >/dev/null 2>&1 || need+=(slurm-wlm)
 command -v munged >/dev/null 2>&1 || need+=(munge)
+command -v buildah >/dev/null 2>&1 || need+=(buildah)
+command -v mmdebstrap >/dev/null 2>&1 || need+=(mmdebstrap)
 if [ ${#need[@]} -eq 0 ]; then
   exit 0
 fi

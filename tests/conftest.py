@@ -28,6 +28,21 @@ def _strays() -> set[Path]:
     return {place / name for place in PLACES for name in STRAYS if (place / name).exists()}
 
 
+IMAGE_TESTS = "tests/docker/test_image.py"
+
+
+def pytest_collection_modifyitems(session, config, items) -> None:
+    """The image tests run last, and their builds start now, in the background (helpers.images): the downloads
+    of an image build then overlap the rest of the suite."""
+    last = [i for i in items if i.nodeid.startswith(IMAGE_TESTS)]
+    if last:
+        items[:] = [i for i in items if not i.nodeid.startswith(IMAGE_TESTS)] + last
+        if any("missing" not in i.name for i in last):
+            from helpers import images
+
+            images.start()
+
+
 def pytest_sessionstart(session) -> None:
     session.config.stash[_BEFORE] = _strays()
 

@@ -88,7 +88,7 @@ def test_latex_escapes_and_bolds_the_best():
 def test_the_sweep_command_is_rerunnable_from_another_clone():
     from types import SimpleNamespace
 
-    from ablate.sweep.report import _command
+    from ablate.sweep.docs import _command
 
     root = Path(__file__).resolve().parents[2]
     tags = {"ablate.overrides": f"experiment=ablation tracking.root={root}/runs/abl data.root=/mnt/other/cache "

@@ -50,7 +50,7 @@ BAD = [
 def _preflight(tmp: Path, args, capsys) -> tuple[int, str]:
     """ablate-train's checks before Hydra starts, in this process (the CLI runs them first: see the subprocess
     tests below for the whole command)."""
-    from ablate.train import preflight
+    from ablate.preflight import preflight
 
     flags = [a for a in args if a.startswith("-")]
     argv = [*flags, f"data.root={tmp}/cache", f"tracking.root={tmp}/runs", f"hydra.sweep.dir={tmp}/sweeps/s",
@@ -202,7 +202,7 @@ GRAMMAR = [  # valid Hydra override grammar: the preflight reads it the way Hydr
 
 @pytest.mark.parametrize("args, base, swept", GRAMMAR, ids=[" ".join(a) for a, _, _ in GRAMMAR])
 def test_the_preflight_reads_overrides_with_hydras_grammar_and_accepts_them(tmp_path, args, base, swept, capsys):
-    from ablate.train import expand, preflight
+    from ablate.preflight import expand, preflight
 
     got_base, got_hydra, got_swept = expand(args + ["hydra/launcher=local", "hydra.sweep.dir=/tmp/x"])
     assert (got_base, got_hydra, got_swept) == (base, ["hydra/launcher=local", "hydra.sweep.dir=/tmp/x"], swept)

@@ -1,0 +1,70 @@
+"""`ablate-train`'s checks before Hydra starts: the command line read as Hydra reads it, every value of a swept key
+composed and validated (the component names and the raster's channels too, in the model layer), the tracking
+store opened. A problem is one line and exit status 2, before any data is built."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from ablate.config import CONF_DIR, ConfigError, load, one_line
+
+
+def _overrides(argv: list[str]) -> list[str]:
+    """The overrides among Hydra's arguments (not flags)."""
+    return [a for a in argv if not a.startswith("-") and "=" in a]
+
+
+def expand(argv: list[str]) -> tuple[list[str], list[str], list[list[str]]]:
+    """Hydra's own reading of the command line's overrides: (fixed config overrides, hydra ones, and per swept
+    key its values as overrides). Lists, quoted strings, `range`, `choice` and `glob` mean what they mean in Hydra."""
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from hydra._internal.utils import create_config_search_path
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    loader = ConfigLoaderImpl(config_search_path=create_config_search_path(str(CONF_DIR)))
+    try:
+        parsed = OverridesParser.create(config_loader=loader).parse_overrides(_overrides(argv))
+        base: list[str] = []
+        hydra_: list[str] = []
+        swept: list[list[str]] = []
+        for o in parsed:
+            key = o.get_key_element()
+            if o.is_sweep_override():
+                swept.append([f"{key}={v}" for v in o.sweep_string_iterator()])
+            else:
+                (hydra_ if key.lstrip("+~").startswith("hydra") else base).append(f"{key}={o.get_value_element_as_str()}")
+    except HydraException as err:
+        raise ConfigError(f"{one_line(err)}; see Hydra's override grammar (key=value, key=a,b, range(0,3), glob(*))") from None
+    return base, hydra_, swept
+
+
+def preflight(argv: list[str]) -> None:
+    """Before Hydra starts: the configuration (every value of a swept key) validates, and the tracking
+    store opens (a dead server or an unwritable folder fails here, in one line, not in every job)."""
+    from ablate.tracking import TrackingError, open_store
+
+    try:
+        base, hydra_, swept = expand(argv)
+        app = _components(load(base, hydra_))
+        for values in swept:
+            for v in values:
+                _components(load(base + [v]))
+        if int(os.environ.get("RANK", "0")) == 0:  # under torchrun only rank 0 uses the store
+            open_store(app.tracking)
+    except (ConfigError, TrackingError) as err:
+        print(f"ablate-train: error: {err}", file=sys.stderr)
+        sys.exit(2)
+
+
+def _components(app):
+    """What `load` leaves to the model layer (it imports torch): every component's name is registered and the
+    raster gives the channels the model reads."""
+    from ablate.models.build import check_compatible
+
+    try:
+        check_compatible(app.model, app.raster, app.world.past_frames)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    return app

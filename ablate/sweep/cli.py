@@ -1,0 +1,59 @@
+"""`ablate-report`: a sweep's comparison table (and its claims), again; or a results document or the recipe's table
+from a sweep (`ablate.sweep.docs`)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ablate.sweep.docs import write_recipe, write_results
+from ablate.sweep.report import write_report
+
+
+def main(argv: list[str] | None = None) -> int:
+    from ablate.tracking import TrackingConfig, TrackingError, open_store
+
+    ap = argparse.ArgumentParser(prog="ablate-report", description="The comparison table of a sweep.")
+    ap.add_argument("--parent", action="append", help="the sweep's parent run id (default: the latest sweep); "
+                    "--recipe takes several")
+    ap.add_argument("--experiment", default="ablate")
+    ap.add_argument("--root", default="runs", help="tracking.root of the sweep")
+    ap.add_argument("--uri", default=None, help="tracking.uri, when the sweep logged to a server")
+    ap.add_argument("--claims", action="store_true", help="print only the claims table (the paper's findings as "
+                    "verdicts, conf/claims/paper.yaml); every report with two or more variants has it")
+    ap.add_argument("--results", metavar="PATH", help="write the results document of a sweep (docs/results.md: the "
+                    "table, Fig. 6, claims, per-kind lift, panels, commit) to PATH, its figures beside it")
+    ap.add_argument("--recipe", metavar="PATH", help="write the recipe's ablation table of a recipe sweep "
+                    "(`ablate-train -m experiment=recipe`) to PATH, Markdown, with the command and commit")
+    ap.add_argument("--html", action="store_true", help="also write the sweep's page (index.html: tables, galleries, "
+                    "counterfactuals, failure cases); a sweep writes it when it ends")
+    args = ap.parse_args(argv)
+    try:
+        store = open_store(TrackingConfig(uri=args.uri, root=args.root, experiment=args.experiment))
+        parents = args.parent or []
+        parent = parents[0] if parents else None
+        if parent is None:
+            sweeps = store.client.search_runs([store.experiment_id], "tags.`ablate.role` = 'sweep'",
+                                              order_by=["attributes.start_time DESC"], max_results=1)
+            if not sweeps:
+                raise TrackingError(f"no sweep in experiment {args.experiment!r}; run `ablate-train -m ...` first")
+            parent = sweeps[0].info.run_id
+        if args.recipe:
+            return write_recipe(store, parents or [parent], Path(args.recipe), args.root)
+        if args.results:
+            return write_results(store, parent, Path(args.results), Path(args.root) / "reports", args.root)
+        rep = write_report(store, parent, Path(args.root) / "reports", html=args.html)
+    except TrackingError as err:
+        print(f"ablate-report: error: {err}", file=sys.stderr)
+        return 2
+    if args.claims:
+        print(rep.claims or "no claims: the sweep needs two or more variants with per-sample test metrics")
+        return 0 if rep.claims else 1
+    print(rep.markdown)
+    print(f"\nwritten: {', '.join(str(p) for p in rep.paths.values() if p.exists())}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
