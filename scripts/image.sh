@@ -61,4 +61,4 @@ for m in sorted(set(mounts.values())):
 PY
 )
 [ -s "$conf" ] && chmod 644 "$conf" && args+=(--volume "$conf:/etc/pip.conf:ro")
-buildah build --isolation chroot --layers "${args[@]}" .
+buildah build --isolation chroot --layers --format docker "${args[@]}" .  # docker format: it keeps HEALTHCHECK

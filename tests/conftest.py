@@ -48,6 +48,9 @@ def pytest_sessionstart(session) -> None:
 
 
 def pytest_sessionfinish(session, exitstatus) -> None:
+    from helpers import images
+
+    images.stop()
     new = _strays() - session.config.stash.get(_BEFORE, set())
     if new:
         session.config.get_terminal_writer().line(

@@ -242,17 +242,21 @@ def test_the_subset_metrics_are_the_per_sample_values_averaged_over_each_subset(
 
 def test_freed_memory_is_held_for_reuse_instead_of_faulted_in_again():
     """`hold_freed_memory` (fit calls it on a CPU): buffers freed and allocated again come back from the heap, so
-    touching them costs no page faults; under glibc's defaults the freed top of the heap goes back to the system
-    and is faulted in afresh.
+    touching them costs no page faults; under glibc's starting thresholds (128 KiB, set explicitly: glibc raises its
+    own as it goes, which makes an untouched process's count depend on its history) each is mapped and faulted in
+    afresh.
     Counted in a subprocess of its own (the allocator's settings are per process)."""
     import subprocess
     import sys
 
     code = """
-import resource, sys, torch
+import ctypes, resource, sys, torch
 from ablate.engine import hold_freed_memory
 if sys.argv[1] == "held":
     assert hold_freed_memory()
+else:
+    libc = ctypes.CDLL("libc.so.6")
+    assert libc.mallopt(-3, 128 * 1024) and libc.mallopt(-1, 128 * 1024)  # M_MMAP_THRESHOLD, M_TRIM_THRESHOLD
 def faults():
     return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 def step():  # a step's activations: four 16 MiB buffers, touched, then freed together

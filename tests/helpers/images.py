@@ -5,8 +5,10 @@ the layer cache, and the CUDA Dockerfile up to its `deps` stage."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
+import signal
 import subprocess
 import threading
 import time
@@ -28,6 +30,7 @@ _done: dict[str, threading.Event] = {name: threading.Event() for name in BUILDS}
 _results: dict[str, tuple[subprocess.CompletedProcess, float]] = {}
 _lock = threading.Lock()
 _started = False
+_running: list[subprocess.Popen] = []
 
 
 def have_base() -> bool:
@@ -37,14 +40,20 @@ def have_base() -> bool:
 def _run(name: str) -> None:
     cmd, env = BUILDS[name]
     t0 = time.perf_counter()
-    try:
-        if name == "base" and have_base():
-            p = subprocess.CompletedProcess(cmd, 0, "base image present\n", "")
-        else:  # niced: the suite's own tests keep the cores they need
-            p = subprocess.run(["nice", "-n", "10", *cmd], capture_output=True, text=True, cwd=ROOT, timeout=2400,
-                               env={**os.environ, "BASE": BASE, "TORCH_INDEX": "", **env})
-    except subprocess.TimeoutExpired as err:
-        p = subprocess.CompletedProcess(cmd, -1, str(err.stdout or ""), f"timed out after {err.timeout} s")
+    if name == "base" and have_base():
+        p = subprocess.CompletedProcess(cmd, 0, "base image present\n", "")
+    else:  # niced: the suite's own tests keep the cores they need
+        proc = subprocess.Popen(["nice", "-n", "10", *cmd], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, cwd=ROOT, env={**os.environ, "BASE": BASE, "TORCH_INDEX": "", **env},
+                                start_new_session=True)  # its own process group: stop() ends buildah with it
+        _running.append(proc)
+        try:
+            out, err = proc.communicate(timeout=2400)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, err = proc.communicate()
+            err += "\ntimed out after 2400 s"
+        p = subprocess.CompletedProcess(cmd, proc.returncode, out, err)
     _results[name] = (p, time.perf_counter() - t0)
     _done[name].set()
 
@@ -64,6 +73,14 @@ def start() -> bool:
             _started = True
             threading.Thread(target=_all, name="image-builds", daemon=True).start()
     return True
+
+
+def stop() -> None:
+    """At the session's end: a build still running (a run of only some of the image tests) is stopped."""
+    for proc in _running:
+        if proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGTERM)
 
 
 def result(name: str, timeout: float = 3600) -> tuple[subprocess.CompletedProcess, float]:
