@@ -31,6 +31,7 @@ def _strays() -> set[Path]:
 IMAGE_TESTS = "tests/docker/test_image.py"
 
 
+@pytest.hookimpl(trylast=True)  # after `-m` has deselected: a tier without the image tests starts no build
 def pytest_collection_modifyitems(session, config, items) -> None:
     """The image tests run last, and their builds start now, in the background (helpers.images): the downloads
     of an image build then overlap the rest of the suite."""

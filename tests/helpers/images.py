@@ -31,6 +31,7 @@ _results: dict[str, tuple[subprocess.CompletedProcess, float]] = {}
 _lock = threading.Lock()
 _started = False
 _running: list[subprocess.Popen] = []
+_stopping = threading.Event()
 
 
 def have_base() -> bool:
@@ -60,6 +61,10 @@ def _run(name: str) -> None:
 
 def _all() -> None:
     for name in BUILDS:
+        if _stopping.is_set():  # the session ended: leave the rest unbuilt
+            _results[name] = (subprocess.CompletedProcess([], -1, "", "the session ended first"), 0.0)
+            _done[name].set()
+            continue
         _run(name)
 
 
@@ -76,7 +81,9 @@ def start() -> bool:
 
 
 def stop() -> None:
-    """At the session's end: a build still running (a run of only some of the image tests) is stopped."""
+    """At the session's end: a build still running (a run of only some of the image tests) is stopped, and no
+    other starts."""
+    _stopping.set()
     for proc in _running:
         if proc.poll() is None:
             with contextlib.suppress(ProcessLookupError):
