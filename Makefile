@@ -63,7 +63,8 @@ test-fast: lint
 bench: env
 	$(BIN)/python benchmarks/world_data.py
 	$(BIN)/python benchmarks/models.py
-	$(BIN)/python benchmarks/allocator.py
+	$(BIN)/python benchmarks/settings.py --setting memory
+	$(BIN)/python benchmarks/settings.py --setting fill
 	$(BIN)/python benchmarks/interpret.py
 	$(BIN)/python benchmarks/channels_last.py
 

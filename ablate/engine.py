@@ -68,7 +68,7 @@ def compiled(model: torch.nn.Module) -> torch.nn.Module:
 def hold_freed_memory() -> bool:
     """Have glibc's malloc keep freed blocks for reuse instead of returning them to the system. By default every
     activation above its (adaptive) mmap threshold is mapped fresh and faulted in page by page on each step, about
-    30,000 page faults per training step of F at batch 16; held, a few hundred. `python benchmarks/allocator.py`
+    30,000 page faults per training step of F at batch 16; held, a few hundred. `python benchmarks/settings.py`
     measures it (a few per cent of a CPU step, more for the smaller models). Peak memory is unchanged: the process
     keeps what it already used. False where the C library has no mallopt (not glibc)."""
     import ctypes
@@ -94,11 +94,17 @@ def torch_device(cfg: TrainerConfig) -> torch.device:
 
 
 def seed_everything(seed: int, threads: int) -> torch.Generator:
+    """Seeds every generator and asks torch for its deterministic algorithms, without the NaN fill that mode
+    also puts into every new uninitialised tensor (`torch.utils.deterministic.fill_uninitialized_memory`): a
+    guard against ops that read memory before writing it, which costs 2,800 `fill_` calls per training step of
+    F, about 6 % of the step on a CPU (11 % of A's; `python benchmarks/settings.py --setting fill`). The steps
+    are bit-identical without it (tests/test_engine.py)."""
     random.seed(seed)
     np.random.seed(seed)
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
     torch.use_deterministic_algorithms(True, warn_only=True)
+    torch.utils.deterministic.fill_uninitialized_memory = False
     return torch.Generator().manual_seed(seed)
 
 

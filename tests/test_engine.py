@@ -78,6 +78,26 @@ def test_same_seed_same_weights(data):
     assert torch.equal(run(), run())
 
 
+def test_training_without_deterministic_mode_s_nan_fill_is_bit_identical(data):
+    """`seed_everything` keeps torch's deterministic algorithms but drops their NaN fill of new tensors: no op of
+    the model reads a tensor before writing it, so F's steps (every component) give the same weights either way."""
+    def run(fill):
+        seed_everything(5, 2)
+        torch.utils.deterministic.fill_uninitialized_memory = fill
+        m = _model("F")
+        opt = torch.optim.Adam(m.parameters(), lr=1e-3)
+        for step in range(1, 4):
+            train_step(m, _batch(data["train"], 4), opt, LossWeights(), step)
+        return torch.cat([p.detach().flatten() for p in m.parameters()])
+
+    seed_everything(0, 2)
+    assert torch.are_deterministic_algorithms_enabled() and not torch.utils.deterministic.fill_uninitialized_memory
+    try:
+        assert torch.equal(run(True), run(False))
+    finally:
+        torch.utils.deterministic.fill_uninitialized_memory = False
+
+
 def test_non_finite_loss_stops_with_a_clear_message(data):
     m = _model("A")
     opt = torch.optim.Adam(m.parameters(), lr=1e-3)
