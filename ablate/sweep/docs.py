@@ -7,10 +7,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ablate.sweep.identity import LOCATIONS
 from ablate.sweep.report import write_report
-
-
-LOCATIONS = ("tracking.root", "tracking.uri", "data.root", "hydra.sweep.dir", "hydra.run.dir")  # where, not what
 
 
 def _command(run) -> str:

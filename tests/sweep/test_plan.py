@@ -92,3 +92,20 @@ def test_a_run_that_finished_after_the_orphan_search_stays_finished(tmp_path, mo
     monkeypatch.setattr(store.client, "search_runs", lambda *a, **k: stale)
     assert end_orphans(store, 3600.0) == []
     assert store.client.get_run(run.info.run_id).info.status == "FINISHED"
+
+
+def test_the_config_hash_is_what_a_run_computes_not_where_it_writes():
+    """Moving the store or the data cache, or building the cache with other workers, keeps a config's hash (a
+    sweep rerun elsewhere reuses its finished runs); any setting of what is computed changes it, nested ones too."""
+    from dataclasses import asdict
+
+    from ablate.config import load
+    from ablate.sweep.identity import config_hash
+
+    def h(*overrides):
+        return config_hash(asdict(load(["variant=A", *overrides])))
+
+    base = h()
+    assert h("tracking.root=/elsewhere/store", "data.root=/elsewhere/cache", "data.workers=7") == base
+    for changed in ("data.train.n=7", "data.past_dropout=0.5", "seed=1", "variant=F", "trainer.steps=5"):
+        assert h(changed) != base, changed
