@@ -2,7 +2,7 @@
 # A-F x 3 seeds at the CPU default, packed onto the cores (hydra/launcher=local: cores // trainer.threads jobs
 # at once), the longest variants first so that no core idles at the end: `ablate-train experiment=ablation`.
 # 600 steps of 16 samples in the channels_last layout (trainer=cpu). All 18 jobs, data build, interpretability and
-# closed loop included, took 92.9 min on two cores (README, docs/results.md): over the 90-minute goal.
+# closed loop included, took 88.9 min on two cores (README, docs/results.md): within the 90-minute goal, by 1.1 min.
 defaults:
   - override /data: default
   - override /trainer: cpu
