@@ -2,34 +2,31 @@
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import subprocess
 from pathlib import Path
 from typing import Any
 
-# where results are logged, where the data cache lives (its content is keyed by what it holds), how many processes
-# build it, and whether to retrain: none of them changes what a run computes
-NOT_IDENTITY = ("tracking", "force", "data.root", "data.workers")
 LOCATIONS = ("tracking.root", "tracking.uri", "data.root", "hydra.sweep.dir", "hydra.run.dir")  # where, not what
+# none of these changes what a run computes: where it writes (the data cache is keyed by what it holds), the rest of
+# the tracking settings, how many processes build the cache, and whether to retrain
+NOT_IDENTITY = (*LOCATIONS, "tracking", "data.workers", "force")
 PARENT_ENV = "ABLATE_PARENT_RUN_ID"
 
 
 def config_hash(resolved: dict[str, Any]) -> str:
     """What a run computes, as 16 hex digits: the resolved config less NOT_IDENTITY (dotted keys reach inside)."""
-    identity = _without(resolved, NOT_IDENTITY)
+    identity = copy.deepcopy(resolved)
+    for key in NOT_IDENTITY:
+        *parents, last = key.split(".")
+        node = identity
+        for p in parents:
+            node = node.get(p) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.pop(last, None)
     return hashlib.sha256(json.dumps(identity, sort_keys=True, default=str).encode()).hexdigest()[:16]
-
-
-def _without(d: dict[str, Any], keys: tuple[str, ...]) -> dict[str, Any]:
-    here = {k for k in keys if "." not in k}
-    inner: dict[str, list[str]] = {}
-    for k in keys:
-        if "." in k:
-            head, rest = k.split(".", 1)
-            inner.setdefault(head, []).append(rest)
-    return {k: _without(v, tuple(inner[k])) if k in inner and isinstance(v, dict) else v
-            for k, v in d.items() if k not in here}
 
 
 def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
