@@ -21,7 +21,7 @@ def config_hash(resolved: dict[str, Any]) -> str:
     identity = copy.deepcopy(resolved)
     for key in NOT_IDENTITY:
         *parents, last = key.split(".")
-        node = identity
+        node: Any = identity
         for p in parents:
             node = node.get(p) if isinstance(node, dict) else None
         if isinstance(node, dict):
