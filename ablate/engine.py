@@ -188,19 +188,24 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
             raise Diverged(f"the loss diverged: {values['loss']:.3g} at step {step}, above {cfg.divergence:g} x its "
                            f"first value {first_loss:.3g} for {above} steps; lower optim.lr (now {optim.lr:g}) or "
                            "raise trainer.divergence")
+        last = step == cfg.steps or bool(cfg.budget_s and train_s >= cfg.budget_s)  # the time budget spent
         if rank == 0:
             tracker.log_metrics({**{f"train/{k}": v for k, v in values.items()}, "train/lr": sched.get_last_lr()[0]}, step)
-            if step % cfg.eval_every == 0 or step == cfg.steps:
+            if step % cfg.eval_every == 0 or last:
                 tracker.log_metrics({f"val/{k}": v for k, v in evaluate_on(val_ds).items()}, step)
-            if snapshot is not None and cfg.snapshot_every and step % cfg.snapshot_every == 0 and step < cfg.steps:
+            if snapshot is not None and cfg.snapshot_every and step % cfg.snapshot_every == 0 and not last:
                 save_snapshot(Path(snapshot), step, model, opt, sched, batches)
-    steps_run = cfg.steps - first + 1
+        if last:
+            break
+    else:
+        step = first - 1  # resumed from a snapshot of the last step: nothing left to train
+    steps_run = step - first + 1
     timing = {"time/train_s": train_s, "time/loader_wait_frac": wait_s / train_s if train_s else 0.0,
-              "train/samples_per_s": steps_run * cfg.batch_size / train_s if train_s else 0.0}
+              "train/samples_per_s": steps_run * cfg.batch_size / train_s if train_s else 0.0, "train/steps": step}
     final = {f"test/{k}": v for k, v in evaluate_on(test_ds, samples, maps).items()} if rank == 0 else {}
     final.update(timing if rank == 0 and steps_run > 0 else {})
     if rank == 0:
-        tracker.log_metrics(final, cfg.steps)
+        tracker.log_metrics(final, step)
         if checkpoint is not None:
             save_checkpoint(model, checkpoint)
     if dist:

@@ -28,6 +28,9 @@ class TrainerConfig:
     device: str = "cpu"  # cpu | cuda | auto (cuda when there is one)
     precision: str = "32"  # 32 | bf16 (autocast, GPU only: on a CPU bf16 ran five times slower than fp32)
     snapshot_every: int = 100  # steps between resumable snapshots in the job's folder (0: none)
+    # stop training once its steps have taken this many seconds (0: none), then validate and test at the step
+    # reached: comparisons at equal wall time (experiment=shapes). The step count then depends on the machine
+    budget_s: float = 0.0
     devices: int = 1  # processes per node for DDP, launched with torchrun --nproc_per_node
     nodes: int = 1
 
@@ -37,6 +40,11 @@ class TrainerConfig:
                 raise ValueError(f"trainer.{k} must be >= 1, got {getattr(self, k)}")
         if self.divergence < 0 or self.divergence_steps < 1:
             raise ValueError("trainer.divergence must be >= 0 (0: off) and trainer.divergence_steps >= 1")
+        if self.budget_s < 0:
+            raise ValueError(f"trainer.budget_s must be >= 0 (0: no time budget), got {self.budget_s}")
+        if self.budget_s and self.devices * self.nodes > 1:
+            raise ValueError("trainer.budget_s stops each process on its own clock, so DDP's ranks would stop at "
+                             "different steps: set trainer.budget_s=0 or train in one process")
         if self.snapshot_every < 0:
             raise ValueError(f"trainer.snapshot_every must be >= 0 (0: no snapshots), got {self.snapshot_every}")
         if self.device not in ("cpu", "cuda", "auto"):

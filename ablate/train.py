@@ -29,7 +29,8 @@ from ablate.sweep.samples import SAMPLES_FILE, write_samples
 
 log = logging.getLogger("ablate.train")
 COMPONENTS = ("variant", "model/attention", "model/bottleneck", "model/posenc", "model/perception", "model/feature_net",
-              "raster", "world", "data", "trainer", "loss", "optim", "experiment", "recipe")
+              "raster", "world", "data", "trainer", "loss", "optim", "experiment", "recipe",
+              "shape")
 
 
 def run_job(cfg: DictConfig) -> dict[str, float] | None:
@@ -143,16 +144,17 @@ def _train(app, out_dir: Path, run, multirun: bool) -> dict[str, float]:
     if run is None:
         return final
     run.log_artifact(ckpt, "checkpoint")
+    at = int(final.get("train/steps", app.trainer.steps))  # the step trained to (fewer where trainer.budget_s ran out)
     if app.interpret.enabled and app.model.attention != "none":
-        final.update(_interpret(run, model.cpu(), app, ds["test"], out_dir / "interpret", maps))
+        final.update(_interpret(run, model.cpu(), app, ds["test"], out_dir / "interpret", maps, at))
     if app.closed_loop.enabled:
-        final.update(_closed_loop(run, model.cpu(), app, out_dir / "closed_loop", samples))
+        final.update(_closed_loop(run, model.cpu(), app, out_dir / "closed_loop", samples, at))
     write_samples(out_dir / SAMPLES_FILE, samples)
     run.log_artifact(out_dir / SAMPLES_FILE, "samples")  # per-sample test metrics: the claims pair them by scene
     return final
 
 
-def _closed_loop(run, model, app, out: Path, samples: dict) -> dict[str, float]:
+def _closed_loop(run, model, app, out: Path, samples: dict, at: int) -> dict[str, float]:
     """Drive the trained model closed loop (ablate/drive/); like the interpretability pass, after the checkpoint
     and the metrics are safe: a failure is logged on the run (tag ablate.closed_loop_error) and it stays FINISHED.
     The per-scene values join `samples` (closed_loop_<metric>), for the claims' paired tests."""
@@ -170,12 +172,12 @@ def _closed_loop(run, model, app, out: Path, samples: dict) -> dict[str, float]:
         return {}
     samples.update(per_scene)
     log.info("closed loop:\n%s", text)
-    run.log_metrics(metrics, app.trainer.steps)
+    run.log_metrics(metrics, at)
     run.log_artifacts(csv, "closed_loop")
     return metrics
 
 
-def _interpret(run, model, app, test_ds, out: Path, maps: dict) -> dict[str, float]:
+def _interpret(run, model, app, test_ds, out: Path, maps: dict, at: int) -> dict[str, float]:
     """The interpretability artifacts, after the checkpoint and the metrics are safe: a failure here is
     logged on the run (tag ablate.interpret_error, interpret_traceback.txt) and the run stays FINISHED."""
     import traceback
@@ -194,7 +196,7 @@ def _interpret(run, model, app, test_ds, out: Path, maps: dict) -> dict[str, flo
         return {}
     run.log_artifacts(out, "interpret")
     scores["time.interpret_s"] = time.perf_counter() - t0  # drawing, writing and logging included
-    run.log_metrics(scores, app.trainer.steps)
+    run.log_metrics(scores, at)
     return scores
 
 

@@ -19,6 +19,7 @@ defaults:
   - variant: A
   - experiment: null
   - recipe: default      # one lever of the recipe changed (conf/recipe/), after the experiment: the lever wins
+  - shape: default       # one change of the model's or the batch's shape (conf/shape/), likewise
   - _self_
 
 seed: 0

@@ -16,7 +16,7 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(prog="ablate-report", description="The comparison table of a sweep.")
     ap.add_argument("--parent", action="append", help="the sweep's parent run id (default: the latest sweep); "
-                    "--recipe takes several")
+                    "--recipe and --shapes take several")
     ap.add_argument("--experiment", default="ablate")
     ap.add_argument("--root", default="runs", help="tracking.root of the sweep")
     ap.add_argument("--uri", default=None, help="tracking.uri, when the sweep logged to a server")
@@ -26,6 +26,8 @@ def main(argv: list[str] | None = None) -> int:
                     "table, Fig. 6, claims, per-kind lift, panels, commit) to PATH, its figures beside it")
     ap.add_argument("--recipe", metavar="PATH", help="write the recipe's ablation table of a recipe sweep "
                     "(`ablate-train -m experiment=recipe`) to PATH, Markdown, with the command and commit")
+    ap.add_argument("--shapes", metavar="PATH", help="write the table of a shapes sweep (`ablate-train -m "
+                    "experiment=shapes`: model and batch shapes at equal wall time) to PATH, Markdown, likewise")
     ap.add_argument("--html", action="store_true", help="also write the sweep's page (index.html: tables, galleries, "
                     "counterfactuals, failure cases); a sweep writes it when it ends")
     args = ap.parse_args(argv)
@@ -41,6 +43,8 @@ def main(argv: list[str] | None = None) -> int:
             parent = sweeps[0].info.run_id
         if args.recipe:
             return write_recipe(store, parents or [parent], Path(args.recipe), args.root)
+        if args.shapes:
+            return write_recipe(store, parents or [parent], Path(args.shapes), args.root, "shape")
         if args.results:
             return write_results(store, parent, Path(args.results), Path(args.root) / "reports", args.root)
         rep = write_report(store, parent, Path(args.root) / "reports", html=args.html)

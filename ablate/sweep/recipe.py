@@ -1,6 +1,8 @@
-"""The recipe's own ablation: a sweep over `recipe=` (conf/recipe/, each one lever changed from the configured
-recipe) x variants x seeds, as one table: `ablate-report --recipe docs/recipe.md`. A lever's default is chosen
-on this table, so it reads the validation split: the test split stays for the results."""
+"""Tables of one-change sweeps over a config group of `@package _global_` files, each the configured defaults
+with one change: the recipe's own ablation (`recipe=`, conf/recipe/, at equal steps: `ablate-report --recipe
+docs/recipe.md`) and the model and batch shapes (`shape=`, conf/shape/, at equal wall time, trainer.budget_s:
+`ablate-report --shapes docs/shapes.md`). A default is chosen on these tables, so they read the validation split:
+the test split stays for the results."""
 
 from __future__ import annotations
 
@@ -11,20 +13,23 @@ from pathlib import Path
 HEADLINE = "val.ade_ratio"
 COLUMNS = {HEADLINE: "ADE / CV", "val.decision_ade_ratio": "decision / CV", "val.rest_ade_ratio": "rest / CV",
            "train.samples_per_s": "samples/s"}
-CONF = Path(__file__).resolve().parents[2] / "conf" / "recipe"
+GROUP_COLUMNS = {"recipe": COLUMNS, "shape": {**COLUMNS, "train.steps": "steps"}}  # a shape's steps: what its time bought
+COUNTS = ("train.samples_per_s", "train.steps")  # printed without decimals
+CONF = Path(__file__).resolve().parents[2] / "conf"
 
 
-def describe(lever: str) -> str:
-    """The first comment line of conf/recipe/<lever>.yaml after the package line: what the lever changes."""
-    path = CONF / f"{lever}.yaml"
+def describe(lever: str, group: str = "recipe") -> str:
+    """The first comment line of conf/<group>/<lever>.yaml after the package line: what the lever changes."""
+    path = CONF / group / f"{lever}.yaml"
     if not path.exists():
         return ""
     lines = [ln[1:].strip() for ln in path.read_text().splitlines() if ln.startswith("#") and "@package" not in ln]
     return lines[0] if lines else ""
 
 
-def collect(store, parent_id: str) -> dict[tuple[str, str], dict[str, list[float]]]:
+def collect(store, parent_id: str, group: str = "recipe") -> dict[tuple[str, str], dict[str, list[float]]]:
     """(lever, variant) -> metric -> values over seeds, for the sweep's FINISHED children."""
+    columns = GROUP_COLUMNS[group]
     runs = store.client.search_runs([store.experiment_id], f"tags.mlflow.parentRunId = '{parent_id}'", max_results=5000)
     out: dict[tuple[str, str], dict[str, list[float]]] = {}
     for r in runs:
@@ -33,9 +38,9 @@ def collect(store, parent_id: str) -> dict[tuple[str, str], dict[str, list[float
         source = r
         if (reused := r.data.tags.get("ablate.reused_run")) is not None:
             source = store.client.get_run(reused)
-        key = (r.data.tags.get("ablate.choice.recipe", "default"), r.data.tags.get("ablate.variant", "?"))
-        cells = out.setdefault(key, {k: [] for k in COLUMNS})
-        for k in COLUMNS:
+        key = (r.data.tags.get(f"ablate.choice.{group}", "default"), r.data.tags.get("ablate.variant", "?"))
+        cells = out.setdefault(key, {k: [] for k in columns})
+        for k in columns:
             x = source.data.metrics.get(k)
             if x is not None and math.isfinite(x):
                 cells[k].append(x)
@@ -46,25 +51,29 @@ def _mean(xs: list[float]) -> float:
     return statistics.fmean(xs) if xs else float("nan")
 
 
-def table(cells: dict[tuple[str, str], dict[str, list[float]]]) -> str:
+def table(cells: dict[tuple[str, str], dict[str, list[float]]], group: str = "recipe") -> str:
+    columns = GROUP_COLUMNS[group]
     variants = sorted({v for _, v in cells})
     levers = ["default"] + sorted({lv for lv, _ in cells} - {"default"})
-    head = ["lever", "what it changes"] + [f"{v} {COLUMNS[k]}" for v in variants for k in COLUMNS] + \
-           [f"{v} Δ ADE / CV" for v in variants]
+    head = ["lever" if group == "recipe" else group, "what it changes"] + \
+           [f"{v} {columns[k]}" for v in variants for k in columns] + [f"{v} Δ ADE / CV" for v in variants]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for lv in levers:
-        row = [f"`{lv}`", describe(lv)]
+        row = [f"`{lv}`", describe(lv, group)]
         for v in variants:
             c = cells.get((lv, v), {})
-            for k in COLUMNS:
+            for k in columns:
                 xs = c.get(k, [])
-                digits = 0 if k == "train.samples_per_s" else 3
-                row.append("–" if not xs else f"{_mean(xs):.{digits}f}" + (f" (n={len(xs)})" if k == HEADLINE else ""))
+                digits = 0 if k in COUNTS else 3
+                spread = f"{min(xs):.3f}–{max(xs):.3f}, " if len(xs) > 1 else ""
+                row.append("–" if not xs else f"{_mean(xs):.{digits}f}" + (f" ({spread}n={len(xs)})" if k == HEADLINE else ""))
         for v in variants:
             base, mine = cells.get(("default", v), {}).get(HEADLINE, []), cells.get((lv, v), {}).get(HEADLINE, [])
             row.append("–" if lv == "default" or not base or not mine else f"{_mean(mine) - _mean(base):+.3f}")
         out.append("| " + " | ".join(row) + " |")
-    out += ["", "ADE / CV: validation ADE over constant velocity's on the same samples, mean over seeds (lower is better); "
+    out += ["", "ADE / CV: validation ADE over constant velocity's on the same samples, mean over seeds with their range (lower is better); "
             "decision: samples where the expert departs from constant velocity by more than 1 m; rest: the others. "
-            "Δ: the lever's ADE / CV minus the configured recipe's (negative: the lever helps)."]
+            f"Δ: the {'lever' if group == 'recipe' else group}'s ADE / CV minus the configured default's (negative: it "
+            "helps)." + (" steps: the training steps each run reached in the same time (trainer.budget_s)."
+                         if "train.steps" in columns else "")]
     return "\n".join(out)
