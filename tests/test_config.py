@@ -6,6 +6,7 @@ import shutil
 import pytest
 
 import ablate.config as config
+from helpers.models import fake_batch
 
 
 @pytest.fixture
@@ -37,7 +38,7 @@ def test_a_missing_package_header_is_named_with_the_fix(conf):
 
 # What each preset trains on: a GPU preset that fell back to the CPU default trained there without a word.
 TRAINERS = {"cpu": ("cpu", "32"), "smoke": ("cpu", "32"), "gpu": ("auto", "bf16")}
-EXPERIMENTS = {"smoke": "smoke", "ablation": "cpu", "recipe": "cpu", "paper": "gpu"}
+EXPERIMENTS = {"smoke": "smoke", "ablation": "cpu", "recipe": "cpu", "shapes": "cpu", "paper": "gpu"}
 
 
 def test_every_trainer_preset_names_its_device_and_precision():
@@ -53,6 +54,23 @@ def test_every_experiment_trains_on_its_trainers_device_and_precision():
         t = config.load([f"experiment={name}"]).trainer
         assert (t.device, t.precision) == TRAINERS[trainer], name
 
+
+
+def test_every_shape_is_one_change_that_builds_a_model_and_the_default_is_the_configured_one():
+    from ablate.models import build_model
+
+    base = config.load(["experiment=shapes"])
+    assert base.trainer.budget_s > 0 and base.trainer.steps > 1000  # the budget ends a run, not the steps
+    shapes = {p.stem for p in (config.CONF_DIR / "shape").glob("*.yaml")}
+    assert {"default", "batch_8", "batch_32", "narrow", "wide", "context_1", "stride_8"} <= shapes
+    assert config.load(["experiment=shapes", "shape=default"]) == base
+    for name in sorted(shapes - {"default"}):
+        app = config.load(["experiment=shapes", f"shape={name}"])
+        changed = {k for k in ("model", "trainer") if getattr(app, k) != getattr(base, k)}
+        assert len(changed) == 1, (name, changed)  # the model's shape or the batch's, not both
+        model = build_model(app.model, app.raster, app.world)
+        b = fake_batch()
+        assert model(b["inputs"], b["ego_past"][:, -1, 3]).waypoints.shape == (2, app.world.future_steps, 2), name
 
 
 def test_the_config_layer_and_the_data_cli_import_no_torch():

@@ -139,6 +139,20 @@ def test_fit_logs_validation_and_test_and_saves_a_loadable_checkpoint(data, tmp_
     assert not list(tmp_path.glob("*.tmp"))
 
 
+def test_a_spent_time_budget_ends_training_then_validates_tests_and_checkpoints_at_the_step_reached(data, tmp_path):
+    seed_everything(0, 1)
+    tracker = MemoryTracker()
+    cfg = TrainerConfig(steps=1000, batch_size=2, eval_every=500, threads=1, budget_s=1e-9,  # spent by the first step
+                        snapshot_every=1)
+    final = fit(_model("A"), data["train"], data["val"], data["test"], cfg, OptimConfig(), LossWeights(), tracker, 0.2,
+                tmp_path / "model.pt", tmp_path / "snapshot.pt")
+    assert final["train/steps"] == 1 and final["train/samples_per_s"] > 0
+    assert [s for s, v in tracker.history if "train/loss" in v] == [1]
+    assert [s for s, v in tracker.history if "val/ade" in v] == [1]  # validated where it stopped, not at eval_every
+    assert [s for s, v in tracker.history if "test/ade" in v] == [1]
+    assert (tmp_path / "model.pt").exists() and not (tmp_path / "snapshot.pt").exists()  # finished: nothing to resume
+
+
 def test_checkpoint_write_is_atomic(tmp_path, monkeypatch):
     m = _model("A")
     save_checkpoint(m, tmp_path / "ok.pt")
@@ -160,6 +174,10 @@ def test_checkpoint_write_is_atomic(tmp_path, monkeypatch):
 def test_bad_trainer_and_optim_config():
     with pytest.raises(ValueError, match="trainer.steps must be >= 1"):
         TrainerConfig(steps=-1)
+    with pytest.raises(ValueError, match=r"trainer.budget_s must be >= 0 \(0: no time budget\), got -1"):
+        TrainerConfig(budget_s=-1)
+    with pytest.raises(ValueError, match="trainer.budget_s stops each process on its own clock.*set trainer.budget_s=0"):
+        TrainerConfig(budget_s=60, devices=2)
     with pytest.raises(ValueError, match="optim.lr must be a positive number"):
         OptimConfig(lr=0.0)
     with pytest.raises(ValueError, match="optim.lr_decay must lie in"):

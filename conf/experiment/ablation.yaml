@@ -1,16 +1,16 @@
 # @package _global_
 # A-F x 3 seeds at the CPU default, packed onto the cores (hydra/launcher=local: cores // trainer.threads jobs
 # at once), the longest variants first so that no core idles at the end: `ablate-train experiment=ablation`.
-# 600 steps of 16 samples in the channels_last layout (trainer=cpu). All 18 jobs, data build, interpretability and
-# closed loop included, took 88.9 min on two cores (README, docs/results.md): within the 90-minute goal, by 1.1 min.
+# 1,000 steps of 16 samples in the channels_last layout (trainer=cpu), on the stride-8 CPU model (docs/shapes.md:
+# about 1.9x the samples/s of stride 4, which afforded 600 steps in 88.9 min). Wall time: README, docs/results.md.
 defaults:
   - override /data: default
   - override /trainer: cpu
   - override /model/feature_net: cpu
   - override /hydra/launcher: local
 trainer:
-  steps: 600
-  eval_every: 600
+  steps: 1000
+  eval_every: 1000
   threads: 1
 hydra:
   mode: MULTIRUN

@@ -1,6 +1,6 @@
 # @package _global_
 # Model and batch shapes at equal wall time, for accuracy per second: every shape of conf/shape/ trains variant A
-# for the same 270 s of training steps (what A trains for in the ablation sweep), two seeds, one-thread jobs two
+# for the same 270 s of training steps (what A trained for in the 600-step ablation at stride 4), two seeds, one-thread jobs two
 # at a time as in the ablation:
 #   ablate-train experiment=shapes
 # then `ablate-report --shapes docs/shapes.md --parent <sweep>`. A subset: `shape=default,<shape>,...`.

@@ -135,3 +135,30 @@ def test_the_page_lists_each_variant_s_worst_drives_first(tmp_path):
     lines = [ln for ln in worst_drives({"F": f}, n=2).splitlines()[2:]]
     assert [ln.split("|")[2].strip() for ln in lines] == ["2", "3"]  # the expert's row is not the model's
     assert "collision, collision_at_fault" in lines[0] and "| none |" in lines[1]
+
+
+def test_the_shapes_table_groups_by_shape_shows_the_seeds_range_and_the_steps_each_bought(tmp_path):
+    """`ablate-report --shapes` from a real store: one row per conf/shape/ file, the default first, the Δ against
+    it, the headline's range over seeds, and the training steps each shape reached in the same time."""
+    from ablate.sweep.cli import main
+    from ablate.tracking import TrackingConfig, end_run, job_run, open_store, start_parent
+
+    store = open_store(TrackingConfig(root=str(tmp_path)))
+    parent = start_parent(store, "shapes", {})
+    for shape, ratios, steps in (("default", (0.6, 0.5), 600), ("stride_8", (0.7, 0.9), 2000)):
+        for seed, ratio in enumerate(ratios):
+            tags = {"ablate.variant": "A", "ablate.seed": str(seed), "ablate.choice.shape": shape}
+            with job_run(store, f"A-seed{seed}", tags, parent) as run:
+                run.log_metrics({"val.ade_ratio": ratio, "train.steps": steps, "train.samples_per_s": 30.0}, steps)
+    end_run(store, parent)
+    out = tmp_path / "shapes.md"
+    assert main(["--root", str(tmp_path), "--shapes", str(out), "--parent", parent]) == 0
+    text = out.read_text()
+    assert text.startswith("# Model and batch shapes at equal wall time") and f"--shapes {out} --parent {parent}" in text
+    rows = [ln.split(" | ") for ln in text.splitlines() if ln.startswith("| `")]
+    assert [r[0] for r in rows] == ["| `default`", "| `stride_8`"]
+    head = next(ln for ln in text.splitlines() if ln.startswith("| shape")).split(" | ")
+    col = {name: head.index(name) for name in ("A ADE / CV", "A steps", "A Δ ADE / CV |")}
+    assert rows[0][col["A ADE / CV"]] == "0.550 (0.500–0.600, n=2)" and rows[0][col["A steps"]] == "600"
+    assert rows[1][col["A steps"]] == "2000" and rows[1][col["A Δ ADE / CV |"]] == "+0.250 |"
+    assert "stride 8 instead of 4" in rows[1][1]  # what it changes: the shape file's own comment

@@ -1,6 +1,7 @@
-# 96^2 -> 24 x 24 x 32 on two cores
+# 96^2 -> 12 x 12 x 32 on two cores: stride 8 (the paper's), cells of 4 m. At equal wall time it trained A at 1.9x
+# the samples/s of stride 4 (24 x 24 cells of 2 m) to a validation ADE / CV of 0.39 against 0.52 (docs/shapes.md)
 width: 16
 out_channels: 32
-stride: 4
+stride: 8
 blocks: 1
 dilations: [1, 2, 4]
