@@ -62,7 +62,7 @@ def test_every_shape_is_one_change_that_builds_a_model_and_the_default_is_the_co
     base = config.load(["experiment=shapes"])
     assert base.trainer.budget_s > 0 and base.trainer.steps > 1000  # the budget ends a run, not the steps
     shapes = {p.stem for p in (config.CONF_DIR / "shape").glob("*.yaml")}
-    assert {"default", "batch_8", "batch_32", "narrow", "wide", "context_1", "stride_8"} <= shapes
+    assert {"default", "batch_8", "batch_32", "narrow", "wide", "context_1", "stride_4"} <= shapes
     assert config.load(["experiment=shapes", "shape=default"]) == base
     for name in sorted(shapes - {"default"}):
         app = config.load(["experiment=shapes", f"shape={name}"])

@@ -74,7 +74,9 @@ def write_results(store, parent: str, path: Path, reports: Path, root: str = "ru
         "White: the 50 % and 90 % attention-mass contours; cyan: the expert's true cause; green: the expert's plan; "
         "red: the model's.", "", *panels, "",
         "## The recipe", "",
-        "The recipe's own ablation is in [recipe.md](recipe.md)." if recipe.exists() else "No recipe table yet.", ""]
+        "The recipe's own ablation is in [recipe.md](recipe.md)." if recipe.exists() else "No recipe table yet.",
+        *(["", "The model and batch shapes, at equal wall time, are in [shapes.md](shapes.md)."]
+          if (path.parent / "shapes.md").exists() else []), ""]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines))
     print(f"written: {path} and {figs}/")

@@ -145,7 +145,7 @@ def test_the_shapes_table_groups_by_shape_shows_the_seeds_range_and_the_steps_ea
 
     store = open_store(TrackingConfig(root=str(tmp_path)))
     parent = start_parent(store, "shapes", {})
-    for shape, ratios, steps in (("default", (0.6, 0.5), 600), ("stride_8", (0.7, 0.9), 2000)):
+    for shape, ratios, steps in (("default", (0.6, 0.5), 600), ("stride_4", (0.7, 0.9), 300)):
         for seed, ratio in enumerate(ratios):
             tags = {"ablate.variant": "A", "ablate.seed": str(seed), "ablate.choice.shape": shape}
             with job_run(store, f"A-seed{seed}", tags, parent) as run:
@@ -156,9 +156,9 @@ def test_the_shapes_table_groups_by_shape_shows_the_seeds_range_and_the_steps_ea
     text = out.read_text()
     assert text.startswith("# Model and batch shapes at equal wall time") and f"--shapes {out} --parent {parent}" in text
     rows = [ln.split(" | ") for ln in text.splitlines() if ln.startswith("| `")]
-    assert [r[0] for r in rows] == ["| `default`", "| `stride_8`"]
+    assert [r[0] for r in rows] == ["| `default`", "| `stride_4`"]
     head = next(ln for ln in text.splitlines() if ln.startswith("| shape")).split(" | ")
     col = {name: head.index(name) for name in ("A ADE / CV", "A steps", "A Δ ADE / CV |")}
     assert rows[0][col["A ADE / CV"]] == "0.550 (0.500–0.600, n=2)" and rows[0][col["A steps"]] == "600"
-    assert rows[1][col["A steps"]] == "2000" and rows[1][col["A Δ ADE / CV |"]] == "+0.250 |"
-    assert "stride 8 instead of 4" in rows[1][1]  # what it changes: the shape file's own comment
+    assert rows[1][col["A steps"]] == "300" and rows[1][col["A Δ ADE / CV |"]] == "+0.250 |"
+    assert "stride 4 instead of 8" in rows[1][1]  # what it changes: the shape file's own comment
