@@ -2,7 +2,8 @@
 # A-F x 3 seeds at the CPU default, packed onto the cores (hydra/launcher=local: cores // trainer.threads jobs
 # at once), the longest variants first so that no core idles at the end: `ablate-train experiment=ablation`.
 # 1,000 steps of 16 samples in the channels_last layout (trainer=cpu), on the stride-8 CPU model (docs/shapes.md:
-# about 1.9x the samples/s of stride 4, which afforded 600 steps in 88.9 min). Wall time: README, docs/results.md.
+# about 1.9x the samples/s of stride 4, which afforded 600 steps in 88.9 min). All 18 jobs, data build,
+# interpretability and closed loop included, took 71.3 min on two cores (README, docs/results.md).
 defaults:
   - override /data: default
   - override /trainer: cpu
