@@ -175,6 +175,7 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
         cfg.precision, keep, kept_maps)
     train_s = wait_s = 0.0  # the training steps' wall time, and the part of it spent waiting for batches
     first_loss, above = None, 0
+    step = first - 1  # stays so when a snapshot of the last step left nothing to train
     for step in range(first, cfg.steps + 1):
         t0 = time.perf_counter()
         batch = shard(next(batches), rank, world)
@@ -197,8 +198,6 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
                 save_snapshot(Path(snapshot), step, model, opt, sched, batches)
         if last:
             break
-    else:
-        step = first - 1  # resumed from a snapshot of the last step: nothing left to train
     steps_run = step - first + 1
     timing = {"time/train_s": train_s, "time/loader_wait_frac": wait_s / train_s if train_s else 0.0,
               "train/samples_per_s": steps_run * cfg.batch_size / train_s if train_s else 0.0, "train/steps": step}

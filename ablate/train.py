@@ -29,8 +29,7 @@ from ablate.sweep.samples import SAMPLES_FILE, write_samples
 
 log = logging.getLogger("ablate.train")
 COMPONENTS = ("variant", "model/attention", "model/bottleneck", "model/posenc", "model/perception", "model/feature_net",
-              "raster", "world", "data", "trainer", "loss", "optim", "experiment", "recipe",
-              "shape")
+              "raster", "world", "data", "trainer", "loss", "optim", "experiment", "recipe", "shape")
 
 
 def run_job(cfg: DictConfig) -> dict[str, float] | None:

@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ablate.sweep.docs import write_recipe, write_results
+from ablate.sweep.docs import write_results, write_study
 from ablate.sweep.report import write_report
 
 
@@ -42,9 +42,9 @@ def main(argv: list[str] | None = None) -> int:
                 raise TrackingError(f"no sweep in experiment {args.experiment!r}; run `ablate-train -m ...` first")
             parent = sweeps[0].info.run_id
         if args.recipe:
-            return write_recipe(store, parents or [parent], Path(args.recipe), args.root)
+            return write_study(store, parents or [parent], Path(args.recipe), args.root, "recipe")
         if args.shapes:
-            return write_recipe(store, parents or [parent], Path(args.shapes), args.root, "shape")
+            return write_study(store, parents or [parent], Path(args.shapes), args.root, "shape")
         if args.results:
             return write_results(store, parent, Path(args.results), Path(args.root) / "reports", args.root)
         rep = write_report(store, parent, Path(args.root) / "reports", html=args.html)

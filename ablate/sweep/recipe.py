@@ -8,14 +8,35 @@ from __future__ import annotations
 
 import math
 import statistics
+from dataclasses import dataclass
 from pathlib import Path
 
 HEADLINE = "val.ade_ratio"
 COLUMNS = {HEADLINE: "ADE / CV", "val.decision_ade_ratio": "decision / CV", "val.rest_ade_ratio": "rest / CV",
            "train.samples_per_s": "samples/s"}
-GROUP_COLUMNS = {"recipe": COLUMNS, "shape": {**COLUMNS, "train.steps": "steps"}}  # a shape's steps: what its time bought
 COUNTS = ("train.samples_per_s", "train.steps")  # printed without decimals
 CONF = Path(__file__).resolve().parents[2] / "conf"
+
+
+@dataclass(frozen=True)
+class Study:
+    """What a one-change sweep over a config group is called and shows: its row noun, its `ablate-report` flag,
+    its document's title and sentence, its columns."""
+    noun: str
+    flag: str
+    title: str
+    what: str
+    columns: dict[str, str]
+
+
+STUDIES = {
+    "recipe": Study("lever", "--recipe", "# The recipe's own ablation", "Each lever is the configured recipe (conf/) "
+                    "with one change (conf/recipe/<lever>.yaml); a lever that does not help stays off.", COLUMNS),
+    "shape": Study("shape", "--shapes", "# Model and batch shapes at equal wall time", "Each shape is the configured "
+                   "default (conf/) with one change (conf/shape/<shape>.yaml), trained for the same seconds of training "
+                   "steps (trainer.budget_s): the accuracy each buys in that time.",
+                   {**COLUMNS, "train.steps": "steps"}),  # a shape's steps: what its time bought
+}
 
 
 def describe(lever: str, group: str = "recipe") -> str:
@@ -29,7 +50,7 @@ def describe(lever: str, group: str = "recipe") -> str:
 
 def collect(store, parent_id: str, group: str = "recipe") -> dict[tuple[str, str], dict[str, list[float]]]:
     """(lever, variant) -> metric -> values over seeds, for the sweep's FINISHED children."""
-    columns = GROUP_COLUMNS[group]
+    columns = STUDIES[group].columns
     runs = store.client.search_runs([store.experiment_id], f"tags.mlflow.parentRunId = '{parent_id}'", max_results=5000)
     out: dict[tuple[str, str], dict[str, list[float]]] = {}
     for r in runs:
@@ -52,10 +73,11 @@ def _mean(xs: list[float]) -> float:
 
 
 def table(cells: dict[tuple[str, str], dict[str, list[float]]], group: str = "recipe") -> str:
-    columns = GROUP_COLUMNS[group]
+    study = STUDIES[group]
+    columns = study.columns
     variants = sorted({v for _, v in cells})
     levers = ["default"] + sorted({lv for lv, _ in cells} - {"default"})
-    head = ["lever" if group == "recipe" else group, "what it changes"] + \
+    head = [study.noun, "what it changes"] + \
            [f"{v} {columns[k]}" for v in variants for k in columns] + [f"{v} Δ ADE / CV" for v in variants]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for lv in levers:
@@ -64,16 +86,17 @@ def table(cells: dict[tuple[str, str], dict[str, list[float]]], group: str = "re
             c = cells.get((lv, v), {})
             for k in columns:
                 xs = c.get(k, [])
-                digits = 0 if k in COUNTS else 3
-                spread = f"{min(xs):.3f}–{max(xs):.3f}, " if len(xs) > 1 else ""
-                row.append("–" if not xs else f"{_mean(xs):.{digits}f}" + (f" ({spread}n={len(xs)})" if k == HEADLINE else ""))
+                cell = "–" if not xs else f"{_mean(xs):.{0 if k in COUNTS else 3}f}"
+                if xs and k == HEADLINE:  # its range over seeds, and how many
+                    cell += f" ({min(xs):.3f}–{max(xs):.3f}, n={len(xs)})" if len(xs) > 1 else f" (n={len(xs)})"
+                row.append(cell)
         for v in variants:
             base, mine = cells.get(("default", v), {}).get(HEADLINE, []), cells.get((lv, v), {}).get(HEADLINE, [])
             row.append("–" if lv == "default" or not base or not mine else f"{_mean(mine) - _mean(base):+.3f}")
         out.append("| " + " | ".join(row) + " |")
     out += ["", "ADE / CV: validation ADE over constant velocity's on the same samples, mean over seeds with their range (lower is better); "
             "decision: samples where the expert departs from constant velocity by more than 1 m; rest: the others. "
-            f"Δ: the {'lever' if group == 'recipe' else group}'s ADE / CV minus the configured default's (negative: it "
+            f"Δ: the {study.noun}'s ADE / CV minus the configured default's (negative: it "
             "helps)." + (" steps: the training steps each run reached in the same time (trainer.budget_s)."
                          if "train.steps" in columns else "")]
     return "\n".join(out)
