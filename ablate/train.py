@@ -32,13 +32,18 @@ COMPONENTS = ("variant", "model/attention", "model/bottleneck", "model/posenc", 
               "raster", "world", "data", "trainer", "loss", "optim", "experiment", "recipe", "shape")
 
 
+JOBS_IN_PROCESS = [0]  # jobs this process started: a launcher's worker runs many, and pays its imports once
+
+
 def run_job(cfg: DictConfig) -> dict[str, float] | None:
     """Train one configuration; None when skipped (a FINISHED run with the same config exists)."""
+    started = time.perf_counter()
+    JOBS_IN_PROCESS[0] += 1
     with sigterm_interrupts():  # in a launcher's worker process too
-        return _run_job(cfg)
+        return _run_job(cfg, started)
 
 
-def _run_job(cfg: DictConfig) -> dict[str, float] | None:
+def _run_job(cfg: DictConfig, started: float) -> dict[str, float] | None:
     from ablate import tracking
 
     app = to_object(cfg)
@@ -69,7 +74,7 @@ def _run_job(cfg: DictConfig) -> dict[str, float] | None:
     if app.trainer.world_size > 1:
         plan = share(plan)
     if rank > 0:
-        return None if isinstance(plan, (Skip, Reuse)) else _train(app, out_dir, None, False)
+        return None if isinstance(plan, (Skip, Reuse)) else _train(app, out_dir, None, False, started)
     assert store is not None
     if isinstance(plan, Skip):
         log.info("run %s of this job is FINISHED already", plan.run_id)
@@ -92,7 +97,7 @@ def _run_job(cfg: DictConfig) -> dict[str, float] | None:
             (out_dir / "snapshot.pt").unlink(missing_ok=True)  # another run's training state is not this one's
             run.log_params(flatten(resolved))
             run.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
-        return _train(app, out_dir, run, hc.mode == RunMode.MULTIRUN)
+        return _train(app, out_dir, run, hc.mode == RunMode.MULTIRUN, started)
 
 
 def _end_orphans(store, stale_after_s: float) -> None:
@@ -111,7 +116,7 @@ def _parent(hc) -> str | None:
     return f.read_text().strip() if f.exists() else None
 
 
-def _train(app, out_dir: Path, run, multirun: bool) -> dict[str, float]:
+def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str, float]:
     """Data, model, fit (resuming from the job's snapshot if there is one), checkpoint, interpretability."""
     from ablate.data import build_all
     from ablate.data.dataset import DrivingDataset
@@ -129,11 +134,15 @@ def _train(app, out_dir: Path, run, multirun: bool) -> dict[str, float]:
         import torch
 
         run.log_params({"model.parameters": sum(p.numel() for p in model.parameters()),
-                        "job.threads": torch.get_num_threads(), "job.pid": os.getpid(), "job.host": os.uname().nodename})
+                        "job.threads": torch.get_num_threads(), "job.pid": os.getpid(), "job.host": os.uname().nodename,
+                        "job.in_process": JOBS_IN_PROCESS[0]})
     if run is not None:
         spans = {s: getattr(app.data, s) for s in paths}
         run.log_datasets({s: (p, f"world seeds {spans[s].seed_start}..{spans[s].seed_start + spans[s].n - 1} "
                                  f"({spans[s].n} samples)") for s, p in paths.items()})
+        # the job's fixed cost up to training: planning, the run and its params, the data, the model (a worker's
+        # imports come before the job and are not in it; job.in_process says which of its worker's jobs it is)
+        run.log_metrics({"time/setup_s": time.perf_counter() - started}, 0)
     ckpt = out_dir / "model.pt"
     samples: dict = {}  # the test split's per-sample metrics, filled by fit
     maps: dict = {}  # and its attention maps and waypoints, for the interpretability pass
