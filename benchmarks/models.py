@@ -119,16 +119,21 @@ def result(p: subprocess.Popen) -> dict:
     return json.loads(out.strip().splitlines()[-1])
 
 
-def matmul_ceiling(threads: int, n: int = 2048, reps: int = 10) -> float:
+def matmul_ceiling(threads: int, n: int = 2048, reps: int = 10, rounds: int = 5) -> float:
+    """fp32 GFLOP/s of a large matmul: the best of `rounds` rounds (a ceiling; a slow spell of a shared machine
+    would otherwise lower it and flatter every share of it)."""
     import torch
 
     torch.set_num_threads(threads)
     a, b = torch.randn(n, n), torch.randn(n, n)
     a @ b
-    t = time.perf_counter()
-    for _ in range(reps):
-        a @ b
-    return 2 * n**3 * reps / (time.perf_counter() - t)
+    best = float("inf")
+    for _ in range(rounds):
+        t = time.perf_counter()
+        for _ in range(reps):
+            a @ b
+        best = min(best, time.perf_counter() - t)
+    return 2 * n**3 * reps / best
 
 
 def flops_per_sample(variant: str, size: str, batch: int) -> float:
