@@ -151,10 +151,11 @@ def flops_per_sample(variant: str, size: str, batch: int) -> float:
 def engine_overhead(variant: str, batch: int, steps: int, threads: int, rounds: int) -> tuple[float, list[float], float]:
     """fit()'s training loop against a bare loop over the same model and batches, in this process, per step in
     the steady state: each is timed over a short and a long run and the difference taken, so the first (cold)
-    step and every other cost paid once cancel out. The two alternate for `rounds` rounds (a slow spell of the
-    machine hits both) and the medians are compared. fit logs to a real sqlite MLflow store (RunTracker) and runs
+    step and every other cost paid once cancel out. The two alternate for `rounds` rounds, and the median of the
+    rounds' overheads is the figure (a round's two loops run side by side, so a slow spell of a shared machine
+    hits both; it does not cancel between rounds). fit logs to a real sqlite MLflow store (RunTracker) and runs
     its snapshots; evaluation is left out (not part of the loop).
-    -> (overhead of the medians, each round's own overhead sorted, fit's median loader wait per step)."""
+    -> (the median round's overhead, each round's overhead sorted, fit's median loader wait per step)."""
     import statistics
 
     import torch
@@ -205,8 +206,8 @@ def engine_overhead(variant: str, batch: int, steps: int, threads: int, rounds: 
                 waits.append(wait)
     finally:
         engine.evaluate = evaluate
-    each = sorted(f / b - 1 for f, b in zip(fit_d, bare_d))
-    return statistics.median(fit_d) / statistics.median(bare_d) - 1, each, statistics.median(waits)
+    each = sorted(f / b - 1 for f, b in zip(fit_d, bare_d))  # a round's two loops ran side by side
+    return statistics.median(each), each, statistics.median(waits)
 
 
 FIXED = r"""
@@ -301,7 +302,7 @@ def main() -> None:
         if args.size == "cpu":
             over, each, wait = engine_overhead("A", args.batch, args.overhead_steps, args.threads, args.rounds)
             say(f"engine fit() vs a bare loop, variant A, steady state ({args.rounds} alternating rounds of "
-                f"{args.overhead_steps} steps, medians): {over:+.1%} time per step (rounds: "
+                f"{args.overhead_steps} steps, the median round): {over:+.1%} time per step (rounds: "
                 f"{', '.join(f'{x:+.1%}' for x in each)}); loader wait {wait:.2%} of the step")
         say(f"{'var':>3} {'GFLOP/sample':>12} {'eager/s':>8} {'of ceil':>7} {'cl x':>5} {'compiled x':>10} "
             f"{'cold s':>7} {'warm s':>7} {'packed x':>8} {'sweep/s':>8} {'sweep x':>7} {'of ceil':>7}"
