@@ -17,6 +17,7 @@ One table, every figure measured in this run on this machine, ratios side by sid
 
     python benchmarks/models.py [--variants A,F] [--steps 20] [--batch 16] [--no-compile] [--size cpu|paper]
                                 [--baseline 0a856ab|none] [--overhead-steps 40] [--rounds 5] [--out docs/throughput.md]
+    python benchmarks/models.py --profile A    # where one step of A spends its time (top ops)
 """
 
 from __future__ import annotations
@@ -260,6 +261,36 @@ def baseline(rev: str, steps: int) -> dict[str, float]:
     return rows
 
 
+def profile(variant: str, batch: int, steps: int = 5) -> list[str]:
+    """Where a training step's CPU time goes, as the sweep trains it (one thread, channels_last): the share of
+    convolutions (forward and backward), group norm and copies, then the top ops by self time."""
+    import torch
+    from torch.profiler import profile as torch_profile
+
+    torch.set_num_threads(1)
+    model = build(variant, "cpu", batch).to(memory_format=torch.channels_last)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+    data = batches(batch, model, 2)
+    for b in data:
+        b["inputs"] = b["inputs"].contiguous(memory_format=torch.channels_last)
+    for i in range(3):
+        step(model, opt, data[i % 2])
+    with torch_profile() as p:
+        for i in range(steps):
+            step(model, opt, data[i % 2])
+    ops = sorted(p.key_averages(), key=lambda e: -e.self_cpu_time_total)
+    total = sum(e.self_cpu_time_total for e in ops)
+
+    def share(*words: str) -> float:
+        return sum(e.self_cpu_time_total for e in ops if any(w in e.key for w in words)) / total
+
+    out = [f"{variant}, one thread, channels_last, {steps} steps of {batch}: {total / steps / 1e3:.0f} ms a step; "
+           f"convolutions {share('convolution'):.0%}, group norm {share('group_norm'):.0%}, copies "
+           f"{share('aten::copy_'):.0%}"]
+    out += [f"  {e.key:<40} {e.self_cpu_time_total / total:>6.1%} {e.count // steps:>6} calls a step" for e in ops[:12]]
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--variants", default="A,B,C,D,E,F")
@@ -273,7 +304,12 @@ def main() -> None:
     ap.add_argument("--overhead-steps", type=int, default=40, help="fit() against a bare loop: steps per round")
     ap.add_argument("--rounds", type=int, default=5, help="fit() against a bare loop: alternating rounds")
     ap.add_argument("--out", help="also write the figures, with the command that made them, to this Markdown file")
+    ap.add_argument("--profile", metavar="VARIANT", help="only print where VARIANT's step spends its time")
     args = ap.parse_args()
+    if args.profile:
+        sys.path.insert(0, str(ROOT))
+        print("\n".join(profile(args.profile, args.batch)))
+        return
     lines: list[str] = []
 
     def say(text: str) -> None:
