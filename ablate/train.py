@@ -22,7 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ablate.config import CONF_DIR, ConfigError, container, load, to_object
 from ablate.preflight import expand, preflight
-import ablate.sweep.launchers  # noqa: F401  (the ablate_jobs resolver of hydra/launcher=local, its warnings filter)
+import ablate.sweep.launchers  # the ablate_jobs resolver of hydra/launcher=local, its warnings filter, the job count
 from ablate.sweep.identity import PARENT_ENV, config_hash, flatten, git_commit
 from ablate.sweep.plan import Plan, Resume, Reuse, Skip, Train, plan_job
 from ablate.sweep.samples import SAMPLES_FILE, write_samples
@@ -32,13 +32,10 @@ COMPONENTS = ("variant", "model/attention", "model/bottleneck", "model/posenc", 
               "raster", "world", "data", "trainer", "loss", "optim", "experiment", "recipe", "shape")
 
 
-JOBS_IN_PROCESS = [0]  # jobs this process started: a launcher's worker runs many, and pays its imports once
-
-
 def run_job(cfg: DictConfig) -> dict[str, float] | None:
     """Train one configuration; None when skipped (a FINISHED run with the same config exists)."""
     started = time.perf_counter()
-    JOBS_IN_PROCESS[0] += 1
+    ablate.sweep.launchers.JOBS_IN_PROCESS[0] += 1
     with sigterm_interrupts():  # in a launcher's worker process too
         return _run_job(cfg, started)
 
@@ -135,7 +132,7 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
 
         run.log_params({"model.parameters": sum(p.numel() for p in model.parameters()),
                         "job.threads": torch.get_num_threads(), "job.pid": os.getpid(), "job.host": os.uname().nodename,
-                        "job.in_process": JOBS_IN_PROCESS[0]})
+                        "job.in_process": ablate.sweep.launchers.JOBS_IN_PROCESS[0]})
     if run is not None:
         spans = {s: getattr(app.data, s) for s in paths}
         run.log_datasets({s: (p, f"world seeds {spans[s].seed_start}..{spans[s].seed_start + spans[s].n - 1} "

@@ -34,6 +34,11 @@ def jobs_for(threads: int | str) -> int:
 
 OmegaConf.register_new_resolver("ablate_jobs", jobs_for, replace=True)  # conf/hydra/launcher/local.yaml
 
+# The jobs this process has started (ablate.train counts them): a joblib worker runs job after job and pays its
+# imports once. It lives here, in a module a worker imports, because `python -m ablate.train` makes the job's own
+# module __main__, whose functions joblib pickles by value, globals and all, for every job.
+JOBS_IN_PROCESS = [0]
+
 
 def attach_ray(config) -> None:
     """Called before the launcher starts (SweepCallback.on_multirun_start): with the Ray launcher and an address,

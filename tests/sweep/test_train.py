@@ -101,6 +101,20 @@ def test_the_packing_preset_runs_jobs_in_parallel_workers_on_the_threads_asked_f
 
 
 @pytest.mark.slow
+def test_a_packed_worker_runs_job_after_job_and_each_logs_which_it_was(tmp_path):
+    # four one-thread jobs on at most two workers (joblib's processes, kept for the whole sweep)
+    res = train(tmp_path, "-m", "variant=A", "seed=0,1,2,3", "hydra/launcher=local", *TINY, "trainer.threads=1",
+                "hydra.launcher.n_jobs=2")
+    assert res.returncode == 0, res.stderr[-3000:]
+    _, _, kids = children(tmp_path)
+    by_pid: dict[str, list[int]] = {}
+    for r in kids[0]:
+        by_pid.setdefault(r.data.params["job.pid"], []).append(int(r.data.params["job.in_process"]))
+    assert len(kids[0]) == 4 and len(by_pid) <= 2, by_pid
+    assert all(sorted(n) == list(range(1, len(n) + 1)) for n in by_pid.values()), by_pid
+
+
+@pytest.mark.slow
 def test_a_joblib_sweep_logs_two_finished_children_under_one_parent(sweep):
     tmp, res = sweep
     assert res.returncode == 0, res.stderr[-3000:]
