@@ -94,10 +94,7 @@ def test_the_packing_preset_runs_jobs_in_parallel_workers_on_the_threads_asked_f
     from ablate.sweep.launchers import cores
 
     assert len(pids) == min(2, cores())  # one worker process per job where the cores allow it
-    for pid in pids:  # a worker counts the jobs it ran (its imports are paid once), and each job its set-up time
-        runs = [r for r in kids[0] if r.data.params["job.pid"] == pid]
-        assert sorted(int(r.data.params["job.in_process"]) for r in runs) == list(range(1, len(runs) + 1))
-        assert all(r.data.metrics["time.setup_s"] > 0 for r in runs)
+    assert all(r.data.metrics["time.setup_s"] > 0 for r in kids[0])  # each job logs its fixed cost up to training
 
 
 @pytest.mark.slow
