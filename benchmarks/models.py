@@ -248,7 +248,11 @@ def baseline(rev: str, steps: int) -> dict[str, float]:
     import io
     import tarfile
 
-    tree = subprocess.run(["git", "archive", rev], capture_output=True, cwd=ROOT, check=True).stdout
+    got = subprocess.run(["git", "archive", rev], capture_output=True, cwd=ROOT)
+    if got.returncode:
+        sys.exit(f"benchmarks/models.py: error: commit {rev} is not in this clone ({got.stderr.decode().strip()}): "
+                 "fetch it (a shallow clone lacks it) or pass --baseline none")
+    tree = got.stdout
     with tempfile.TemporaryDirectory() as tmp:
         tarfile.open(fileobj=io.BytesIO(tree)).extractall(tmp, filter="data")
         out = subprocess.run([sys.executable, "benchmarks/models.py", "--size", "cpu", "--steps", str(steps)],
