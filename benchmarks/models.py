@@ -39,14 +39,12 @@ args = json.loads(sys.argv[1])
 import torch
 torch.set_num_threads(args["threads"])
 sys.path.insert(0, args["bench"])
-from models import build, batches, step
+from models import build, batches, in_channels_last, step
 model, opt, data = build(args["variant"], args["size"], args["batch"], args["over"]), None, None
 opt = torch.optim.Adam(model.parameters(), lr=1e-4)
 data = batches(args["batch"], model)
 if args["channels_last"]:
-    model = model.to(memory_format=torch.channels_last)
-    for b in data:
-        b["inputs"] = b["inputs"].contiguous(memory_format=torch.channels_last)
+    model = in_channels_last(model, data)
 fn = torch.compile(model) if args["compile"] else model
 t0 = time.perf_counter()
 step(fn, opt, data[0])
@@ -89,6 +87,15 @@ def batches(n: int, model, count: int = 4) -> list[dict]:
         out.append({"inputs": torch.randint(0, 256, (n, 17, size, size), dtype=torch.uint8, generator=g), "targets": t,
                     "ego_future": fut, "ego_past": past})
     return out
+
+
+def in_channels_last(model, data: list[dict]):
+    """The model and its batches' inputs in the channels_last layout (the batches in place), as trainer=cpu trains."""
+    import torch
+
+    for b in data:
+        b["inputs"] = b["inputs"].contiguous(memory_format=torch.channels_last)
+    return model.to(memory_format=torch.channels_last)
 
 
 def step(model, opt, b) -> None:
@@ -272,11 +279,10 @@ def profile(variant: str, batch: int, steps: int = 5) -> list[str]:
     from torch.profiler import profile as torch_profile
 
     torch.set_num_threads(1)
-    model = build(variant, "cpu", batch).to(memory_format=torch.channels_last)
-    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+    model = build(variant, "cpu", batch)
     data = batches(batch, model, 2)
-    for b in data:
-        b["inputs"] = b["inputs"].contiguous(memory_format=torch.channels_last)
+    model = in_channels_last(model, data)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
     for i in range(3):
         step(model, opt, data[i % 2])
     with torch_profile() as p:
@@ -310,8 +316,8 @@ def main() -> None:
     ap.add_argument("--out", help="also write the figures, with the command that made them, to this Markdown file")
     ap.add_argument("--profile", metavar="VARIANT", help="only print where VARIANT's step spends its time")
     args = ap.parse_args()
+    sys.path.insert(0, str(ROOT))
     if args.profile:
-        sys.path.insert(0, str(ROOT))
         print("\n".join(profile(args.profile, args.batch)))
         return
     lines: list[str] = []
@@ -320,7 +326,6 @@ def main() -> None:
         print(text, flush=True)
         lines.append(text)
 
-    sys.path.insert(0, str(ROOT))
     from ablate.sweep.launchers import cores
 
     jobs = cores()
