@@ -11,13 +11,15 @@ from ablate.data.batches import Batches
 from ablate.fs import atomic_write
 
 
-def save_snapshot(path: Path, step: int, model, opt, sched, batches: Batches) -> None:
+def save_snapshot(path: Path, step: int, model, opt, sched, batches: Batches, average=None) -> None:
     state = {"step": step, "model": model.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(),
              "batches": batches.state(), "torch_rng": torch.get_rng_state()}
+    if average is not None:  # the running mean of the weights (trainer.average_last)
+        state["average"] = average.state_dict()
     _save(state, path)
 
 
-def load_snapshot(path: Path, model, opt, sched, batches: Batches) -> int:
+def load_snapshot(path: Path, model, opt, sched, batches: Batches, average=None) -> int:
     try:
         state = torch.load(path, map_location=next(model.parameters()).device, weights_only=True)
     except Exception as err:
@@ -28,6 +30,8 @@ def load_snapshot(path: Path, model, opt, sched, batches: Batches) -> int:
     sched.load_state_dict(state["sched"])
     batches.restore({**state["batches"], "gen": state["batches"]["gen"].cpu()})
     torch.set_rng_state(state["torch_rng"].cpu())
+    if average is not None and "average" in state:
+        average.load_state_dict(state["average"])
     return int(state["step"])
 
 

@@ -162,9 +162,11 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     opt = torch.optim.Adam(model.parameters(), lr=optim.lr, eps=optim.eps)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: optim.factor(step, cfg.steps))
     batches = Batches(train_ds, cfg.batch_size, gen)
+    # trainer.average_last: the mean of the weights (and buffers: BatchNorm's statistics) over the last steps
+    average = torch.optim.swa_utils.AveragedModel(model, use_buffers=True) if cfg.average_last else None
     first = 1
     if snapshot is not None and Path(snapshot).exists():
-        first = load_snapshot(Path(snapshot), model, opt, sched, batches) + 1
+        first = load_snapshot(Path(snapshot), model, opt, sched, batches, average) + 1
     wrapped = model
     if dist:
         wrapped = torch.nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
@@ -182,6 +184,8 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
         t1 = time.perf_counter()
         values = train_step(wrapped, batch, opt, weights, step, optim.grad_clip, cfg.channels_last, cfg.precision)
         sched.step()
+        if average is not None and step > cfg.steps - cfg.average_last:
+            average.update_parameters(model)
         wait_s, train_s = wait_s + t1 - t0, train_s + time.perf_counter() - t0
         first_loss = values["loss"] if first_loss is None else first_loss
         above = above + 1 if cfg.divergence and values["loss"] > cfg.divergence * first_loss else 0
@@ -195,9 +199,11 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
             if step % cfg.eval_every == 0 or last:
                 tracker.log_metrics({f"val/{k}": v for k, v in evaluate_on(val_ds).items()}, step)
             if snapshot is not None and cfg.snapshot_every and step % cfg.snapshot_every == 0 and not last:
-                save_snapshot(Path(snapshot), step, model, opt, sched, batches)
+                save_snapshot(Path(snapshot), step, model, opt, sched, batches, average)
         if last:
             break
+    if average is not None and int(average.n_averaged) > 0:  # test, drive and save the averaged weights
+        model.load_state_dict(average.module.state_dict())
     steps_run = step - first + 1
     timing = {"time/train_s": train_s, "time/loader_wait_frac": wait_s / train_s if train_s else 0.0,
               "train/samples_per_s": steps_run * cfg.batch_size / train_s if train_s else 0.0, "train/steps": step}

@@ -65,6 +65,7 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
     k0 = names.index("objects_k1")
     rows: dict[str, list[torch.Tensor]] = {}
     kept: dict[str, list[torch.Tensor]] = {}
+    scenes: list[torch.Tensor] = []
 
     def add(name: str, v: torch.Tensor) -> None:
         rows.setdefault(name, []).append(v.detach().float().reshape(len(v), -1).squeeze(1))
@@ -102,6 +103,7 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
         add("collision_rate", rate)
         add("offroad_rate", metrics.offroad(masks, tg[:, names.index("drivable")]))
         add("_kind", batch["kind"])
+        scenes.append(batch["seed"].long().reshape(-1))  # the world seed of each sample: what paired runs match on
         add("_nonroad", batch["cause_kinds"][:, 1:].any(1))  # some cause other than the road ahead
         for name, alpha in (("", out.attention), ("object_", out.object_attention)):
             if alpha is None:
@@ -116,6 +118,7 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
         maps.update({k: torch.cat(v).numpy() for k, v in kept.items()})
     if samples is not None:
         samples.update({k.lstrip("_"): v.numpy() for k, v in cat.items() if not k.startswith("loss_")})
+        samples["scene"] = torch.cat(scenes).numpy().astype(np.int64)
     kind, decision, nonroad = cat.pop("_kind").long(), cat.pop("_decision").bool(), cat.pop("_nonroad").bool()
     out_metrics = {}
     out_metrics["top1"] = _finite_mean(cat["_top1_k"])

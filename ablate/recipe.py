@@ -31,6 +31,9 @@ class TrainerConfig:
     # stop training once its steps have taken this many seconds (0: none), then validate and test at the step
     # reached: comparisons at equal wall time (experiment=shapes). The step count then depends on the machine
     budget_s: float = 0.0
+    # evaluate, drive and save the mean of the weights over the last this many steps (0: the last step's weights);
+    # a variance-reduction lever of docs/variance.md
+    average_last: int = 0
     devices: int = 1  # processes per node for DDP, launched with torchrun --nproc_per_node
     nodes: int = 1
 
@@ -45,6 +48,8 @@ class TrainerConfig:
         if self.budget_s and self.devices * self.nodes > 1:
             raise ValueError("trainer.budget_s stops each process on its own clock, so DDP's ranks would stop at "
                              "different steps: set trainer.budget_s=0 or train in one process")
+        if not 0 <= self.average_last <= self.steps:
+            raise ValueError(f"trainer.average_last must lie in 0..trainer.steps ({self.steps}), got {self.average_last}")
         if self.snapshot_every < 0:
             raise ValueError(f"trainer.snapshot_every must be >= 0 (0: no snapshots), got {self.snapshot_every}")
         if self.device not in ("cpu", "cuda", "auto"):

@@ -126,7 +126,7 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
     if app.trainer.compile:  # inductor's compiled graphs persist beside the data: once per model shape, not per job
         os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str((Path(app.data.root) / "inductor").absolute()))
     seed_everything(app.seed, app.trainer.threads)
-    model = build_model(app.model, app.raster, app.world)
+    model = build_model(app.model, app.raster, app.world, app.seed)
     if run is not None and "job.pid" not in run.store.client.get_run(run.run_id).data.params:  # resumed: logged
         import torch
 

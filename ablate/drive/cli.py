@@ -54,7 +54,7 @@ def load_run(store, run_id: str):
             app = to_object(raw)
         except ConfigError as err:
             raise DriveError(f"run {run_id}'s logged config does not load: {err}") from None
-        model = build_model(app.model, app.raster, app.world)
+        model = build_model(app.model, app.raster, app.world, app.seed)
         try:
             load_checkpoint(model, Path(ckpt))
         except RuntimeError as err:
@@ -95,6 +95,7 @@ def drive_run(name: str, app, model, cl, out: Path):
                      cl.strip_every, app.interpret.tile_px, out)
     per_scene = {f"closed_loop_{m}": np.array([r[m] for r in mine.rows], np.float32) for m in METRICS}
     per_scene["closed_loop_kind"] = np.array([KINDS.index(k) for k in sc.kinds], np.int64)  # for `where: <kind>`
+    per_scene["closed_loop_scene"] = np.array(sc.seeds, np.int64)  # the world seed of each drive: the pairing key
     return evaluate.table([*refs, mine]), metrics, csv.parent, per_scene
 
 

@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+import hashlib
+from collections.abc import Callable
+from typing import TypeVar
+
+import torch
+from torch import nn
+
 from ablate.models.bottleneck import POOLING, Bottleneck
 from ablate.models.config import ModelConfig
 from ablate.models.driver import Driver, Perception
@@ -46,26 +53,52 @@ def check_compatible(model: ModelConfig, raster: RasterConfig, past: int = 5) ->
     return channels
 
 
-def build_model(model: ModelConfig, raster: RasterConfig, world: WorldConfig) -> Driver:
-    """Every part from its registry or class, in a fixed order (the order of their random initialisation)."""
+M = TypeVar("M", bound=nn.Module)
+
+
+def component_seed(seed: int, name: str) -> int:
+    """The seed of one component's initial weights: a function of (run seed, the component's name) only."""
+    return int.from_bytes(hashlib.sha256(f"{seed}:{name}".encode()).digest()[:8], "little") >> 1
+
+
+def seeded(seed: int | None, name: str, make: Callable[[], M]) -> M:
+    """Build a component from its own random stream, so that its initial weights do not depend on which other
+    components were built before it: variants of one seed share the weights of the parts they share (common
+    random numbers; docs/variance.md measures what that does to the spread of paired effects). seed None: from
+    the global stream, in build order (model.init=sequential)."""
+    if seed is None:
+        return make()
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(component_seed(seed, name))
+        return make()
+
+
+def build_model(model: ModelConfig, raster: RasterConfig, world: WorldConfig, seed: int = 0) -> Driver:
+    """Every part from its registry or class, each from its own random stream (`seeded`): the same seed gives a
+    component the same initial weights in every variant that has it (where its shapes agree)."""
     fn, steps = model.feature_net, world.future_steps
     channels = check_compatible(model, raster, world.past_frames)
+    stream = None if model.init == "sequential" else seed  # sequential: the global stream (seed_everything)
     grid = Grid(raster.size_px, raster.m_per_px, raster.ego_ahead_frac, fn.stride)
     d, hidden = fn.out_channels, model.attention_hidden
-    features = FeatureNet(len(channels["bottleneck"]), fn)  # F_I
+    features = seeded(stream, "features", lambda: FeatureNet(len(channels["bottleneck"]), fn))  # F_I
     perception = None
     if model.perception != "none":
-        perception = Perception(FeatureNet(len(channels["objects"]), fn),  # F_O
-                                ATTENTION.build(model.object_attention, d, hidden, model.attention_norm),
-                                PerceptionRNN(d, model.agent_hidden, steps, model.rnn_kernel))
+        perception = Perception(
+            seeded(stream, "object_features", lambda: FeatureNet(len(channels["objects"]), fn)),  # F_O
+            seeded(stream, "object_attention",
+                   lambda: ATTENTION.build(model.object_attention, d, hidden, model.attention_norm)),
+            seeded(stream, "perception_rnn", lambda: PerceptionRNN(d, model.agent_hidden, steps, model.rnn_kernel)))
     c_att = d * (2 if perception is not None else 1)  # f'_i = [f_i; a_o,i]
-    attention = ATTENTION.build(model.attention, c_att, hidden, model.attention_norm)
+    attention = seeded(stream, "attention", lambda: ATTENTION.build(model.attention, c_att, hidden, model.attention_norm))
     bottleneck = None
     if model.bottleneck != "none":
-        bottleneck = Bottleneck(c_att, hidden, model.z_dim, POOLING.build(model.pooling),
-                                POSENC.build(model.posenc, d, grid.h, grid.w),
-                                FeatureNet(len(channels["dense"]), fn))  # F_S
+        dense = seeded(stream, "dense_features", lambda: FeatureNet(len(channels["dense"]), fn))  # F_S
+        bottleneck = seeded(stream, "bottleneck", lambda: Bottleneck(
+            c_att, hidden, model.z_dim, POOLING.build(model.pooling), POSENC.build(model.posenc, d, grid.h, grid.w),
+            dense))
     c_ctx = d + model.z_dim if bottleneck is not None else c_att
-    agent = AgentRNN(c_ctx, model.agent_hidden, steps, model.rnn_kernel, Driver.EGO_SPEED_PLANES[model.ego_speed])
+    agent = seeded(stream, "agent", lambda: AgentRNN(c_ctx, model.agent_hidden, steps, model.rnn_kernel,
+                                                   Driver.EGO_SPEED_PLANES[model.ego_speed]))
     return Driver(model, channels, grid, steps, world.dt_s, features=features, agent=agent, attention=attention,
                   bottleneck=bottleneck, perception=perception)

@@ -11,6 +11,7 @@ BOTTLENECKS = ("none", "bottleneck")
 PERCEPTIONS = ("none", "rnn")
 EGO_SPEEDS = ("none", "plane", "cv_prior")
 NORMS = ("batch", "group")
+INITS = ("component", "sequential")
 
 
 def _choice(key: str, value: str, valid) -> None:
@@ -58,6 +59,10 @@ class ModelConfig:
     pooling: str = "mean"  # POOLING (models/bottleneck.py): mean (the paper's text), sum (eq. 2), weighted, max
     bottleneck_input: str = "all"  # channel group feeding the bottleneck's FeatureNet ("all" = every channel, I)
     dense_input: str = "dense"  # channel group of the dense branch (S)
+    # component: each component's initial weights from its own stream, a function of (seed, its name): variants of
+    # one seed start the parts they share from the same weights (common random numbers). sequential: one stream
+    # in build order, so a component's weights depend on what was built before it (docs/variance.md compares them)
+    init: str = "component"
     object_input: str = "objects"  # channel group of the object branch (O)
     posenc: str = "none"  # none | fourier
     perception: str = "none"  # none | rnn
@@ -82,6 +87,7 @@ class ModelConfig:
         _choice("perception", self.perception, PERCEPTIONS)
         _choice("ego_speed", self.ego_speed, EGO_SPEEDS)
         _choice("attention_norm", self.attention_norm, NORMS)
+        _choice("init", self.init, INITS)
         if self.bottleneck != "none" and self.attention == "none":
             raise ValueError("model.bottleneck needs an attention kind: set model.attention to a kind other than none "
                              "(conf/model/attention/)")

@@ -32,6 +32,8 @@ class Claim:
     kind: str  # greater: a - b > 0; less: a - b < 0; noninferior: a - b < margin
     margin: float = 0.0
     where: str | None = None  # nonroad, decision, rest, or a scenario kind: only those samples
+    family: str = "secondary"
+    paper: str = ""
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -74,6 +76,7 @@ def load_config(path: Path) -> ClaimsConfig:
     from ablate.config import container
 
     raw = container(OmegaConf.load(path))
+    raw.pop("sesoi", None)
     return ClaimsConfig(raw.get("alpha", 0.05), raw.get("min_seeds", 3), [Claim(**c) for c in raw["claims"]])
 
 
