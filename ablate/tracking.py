@@ -367,3 +367,30 @@ def job_run(store: Store, name: str, tags: dict[str, str], parent_id: str | None
             end_run(store, run_id, "KILLED" if isinstance(err, (KeyboardInterrupt, SystemExit)) else "FAILED")
         raise
     end_run(store, run_id, "FINISHED")
+
+
+def run_source(store: Store, run_id: str) -> dict:
+    """What a results bundle keeps of the run that computed a result: its times, commit, identity tags and its
+    threads (a reused child's own tags name the job that reused it, not the code that computed it)."""
+    r = store.client.get_run(run_id)
+    return {"start_ms": r.info.start_time, "end_ms": r.info.end_time or r.info.start_time, "status": r.info.status,
+            "tags": {k: v for k, v in r.data.tags.items() if k.startswith("ablate.")},
+            "threads": int(float(r.data.params.get("job.threads", r.data.params.get("trainer.threads", 1))))}
+
+
+def run_text(store: Store, run_id: str, artifact: str) -> str | None:
+    """A run's text artifact (config.yaml, ...), or None when it has none."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            return Path(store.client.download_artifacts(run_id, artifact, tmp)).read_text()
+        except Exception:  # MLflow raises several kinds for a missing artifact
+            return None
+
+
+def sweeps(store: Store) -> list[str]:
+    """The ids of the sweeps' parent runs, the latest first."""
+    runs = store.client.search_runs([store.experiment_id], "tags.`ablate.role` = 'sweep'",
+                                    order_by=["attributes.start_time DESC"], max_results=5000)
+    return [r.info.run_id for r in runs]

@@ -23,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 from ablate.config import CONF_DIR, ConfigError, container, load, to_object
 from ablate.preflight import expand, preflight
 import ablate.sweep.launchers  # the ablate_jobs resolver of hydra/launcher=local, its warnings filter, the job count
-from ablate.sweep.identity import PARENT_ENV, config_hash, flatten, git_commit
+from ablate.sweep.identity import PARENT_ENV, config_hash, config_key, flatten, git_commit
 from ablate.sweep.plan import Plan, Resume, Reuse, Skip, Train, plan_job
 from ablate.sweep.samples import SAMPLES_FILE, write_samples
 
@@ -57,6 +57,7 @@ def _run_job(cfg: DictConfig, started: float) -> dict[str, float] | None:
     store = tracking.open_store(app.tracking) if rank == 0 else None  # only rank 0 talks to MLflow and writes files
     parent = _parent(hc) if hc.mode == RunMode.MULTIRUN else None
     tags = {"ablate.variant": choices.get("variant", "custom"), "ablate.seed": str(app.seed), "ablate.config_hash": chash,
+            "ablate.config_key": config_key(resolved),
             "ablate.git_commit": git_commit(), **{f"ablate.choice.{k}": v for k, v in choices.items()}}
     name = f"{choices.get('variant', 'custom')}-seed{app.seed}"
     run_file = out_dir / "mlflow_run_id"  # a requeued or restarted job finds its run here and resumes it

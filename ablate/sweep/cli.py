@@ -7,8 +7,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ablate.sweep.docs import write_results, write_study
-from ablate.sweep.report import write_report
+from ablate.sweep.docs import write_results, write_results_bundle, write_study
+from ablate.sweep.report import render, write_files, write_report
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -28,9 +28,16 @@ def main(argv: list[str] | None = None) -> int:
                     "(`ablate-train -m experiment=recipe`) to PATH, Markdown, with the command and commit")
     ap.add_argument("--shapes", metavar="PATH", help="write the table of a shapes sweep (`ablate-train -m "
                     "experiment=shapes`: model and batch shapes at equal wall time) to PATH, Markdown, likewise")
+    ap.add_argument("--bundle", metavar="FOLDER", help="report from a results bundle (docs/results/study: a study's "
+                    "runs, per-sample metrics and looks) instead of a sweep in the store; with --results, the store "
+                    "adds the panel overlays where it still has the runs")
+    ap.add_argument("--export-bundle", metavar="FOLDER", help="write the sweep's results bundle (every run's identity, "
+                    "times, metrics and per-sample test metrics: a few MB to commit) to FOLDER")
     ap.add_argument("--html", action="store_true", help="also write the sweep's page (index.html: tables, galleries, "
                     "counterfactuals, failure cases); a sweep writes it when it ends")
     args = ap.parse_args(argv)
+    if args.bundle:
+        return _from_bundle(args)
     try:
         store = open_store(TrackingConfig(uri=args.uri, root=args.root, experiment=args.experiment))
         parents = args.parent or []
@@ -47,6 +54,13 @@ def main(argv: list[str] | None = None) -> int:
             return write_study(store, parents or [parent], Path(args.shapes), args.root, "shape")
         if args.results:
             return write_results(store, parent, Path(args.results), Path(args.root) / "reports", args.root)
+        if args.export_bundle:
+            from ablate.sweep.bundle import export, save
+
+            b = export(store, [parent])
+            save(b, Path(args.export_bundle))
+            print(f"written: {args.export_bundle}/ ({len(b.runs)} runs of sweep {parent})")
+            return 0
         rep = write_report(store, parent, Path(args.root) / "reports", html=args.html)
     except TrackingError as err:
         print(f"ablate-report: error: {err}", file=sys.stderr)
@@ -54,6 +68,33 @@ def main(argv: list[str] | None = None) -> int:
     if args.claims:
         print(rep.claims or "no claims: the sweep needs two or more variants with per-sample test metrics")
         return 0 if rep.claims else 1
+    print(rep.markdown)
+    print(f"\nwritten: {', '.join(str(p) for p in rep.paths.values() if p.exists())}")
+    return 0
+
+
+def _from_bundle(args) -> int:
+    from ablate.sweep.bundle import load
+    from ablate.sweep.table import build
+    from ablate.tracking import TrackingConfig, TrackingError, open_store
+
+    try:
+        b = load(Path(args.bundle))
+        if args.results:
+            store = None
+            try:
+                store = open_store(TrackingConfig(uri=args.uri, root=args.root, experiment=args.experiment))
+            except TrackingError as err:
+                print(f"ablate-report: no store for the panels ({err})", file=sys.stderr)
+            return write_results_bundle(b, Path(args.bundle), Path(args.results), store)
+        rep = render(build(b.runs), b)
+    except (ValueError, FileNotFoundError) as err:
+        print(f"ablate-report: error: {err}", file=sys.stderr)
+        return 2
+    if args.claims:
+        print(rep.claims or "no claims: the bundle needs two or more configurations with per-sample test metrics")
+        return 0 if rep.claims else 1
+    write_files(rep, Path(args.root) / "reports" / Path(args.bundle).name)
     print(rep.markdown)
     print(f"\nwritten: {', '.join(str(p) for p in rep.paths.values() if p.exists())}")
     return 0

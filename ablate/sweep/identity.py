@@ -29,6 +29,12 @@ def config_hash(resolved: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(identity, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
+def config_key(resolved: dict[str, Any]) -> str:
+    """A configuration less its seed, as 16 hex digits: the seeds of one configuration share it (a table's row, a
+    claim's side)."""
+    return config_hash({k: v for k, v in resolved.items() if k != "seed"})
+
+
 def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in d.items():

@@ -107,36 +107,34 @@ def bar_chart(rep: Report, path: Path) -> Path:
 CLAIMS = Path(__file__).resolve().parents[2] / "conf" / "claims" / "paper.yaml"
 
 
-def claims(store, rep: Report, config: Path = CLAIMS):
-    """The claims' verdicts over the sweep's finished runs (their per-sample test metrics), or None when the
-    sweep has fewer than two variants with samples."""
+def claims(bundle, config: Path = CLAIMS):
+    """The claims' verdicts over a results bundle's finished runs (their per-sample test metrics; a study's looks
+    and max_seeds where the bundle is a study's), or None when it has fewer than two configurations with samples."""
     from ablate.sweep.claims import evaluate_claims, load_config
-    from ablate.sweep.samples import read_samples
     from ablate.world import KINDS
 
-    runs: dict[str, dict[int, dict]] = {}
-    for r in rep.runs:
-        if r["status"] == "FINISHED" and r["seed"] is not None:
-            x = read_samples(store, r["source_id"])
-            if x is not None:
-                runs.setdefault(r["variant"], {})[int(r["seed"])] = x
+    runs = bundle.by_label()
     if len(runs) < 2:
         return None
     cfg = load_config(config)
-    return cfg, evaluate_claims(runs, cfg, KINDS)
+    return cfg, evaluate_claims(runs, cfg, KINDS, bundle.looks or None, bundle.study.get("max_seeds"),
+                                bundle.cpu_minutes())
 
 
-def write_report(store, parent_id: str, out_root: Path, html: bool = True) -> Report:
-    """Collect, format, write under out_root/<parent>/ (with the HTML page unless html=False) and log to
-    the parent run's report/."""
+def render(rep: Report, bundle) -> Report:
+    """The claims and the Markdown of a table model, from the bundle of its runs."""
     from ablate.sweep import claims as claims_md
+    from ablate.sweep.decide import study_note
 
-    rep = collect(store, parent_id)
-    verdicts = claims(store, rep)
+    verdicts = claims(bundle)
     if verdicts is not None:
-        rep.claims = claims_md.markdown(verdicts[1], verdicts[0])
+        rep.claims = claims_md.markdown(verdicts[1], verdicts[0], study_note(bundle))
     rep.markdown = markdown(rep)
-    out = Path(out_root).absolute() / parent_id
+    return rep
+
+
+def write_files(rep: Report, out: Path) -> Report:
+    """report.md, claims.md, report.csv, report.tex and fig6.png under `out`."""
     out.mkdir(parents=True, exist_ok=True)
     rep.paths = {"md": out / "report.md", "csv": out / "report.csv", "tex": out / "report.tex", "png": out / "fig6.png"}
     rep.paths["md"].write_text(rep.markdown + "\n")
@@ -147,6 +145,17 @@ def write_report(store, parent_id: str, out_root: Path, html: bool = True) -> Re
     rep.paths["tex"].write_text(to_latex(rep))
     if rep.rows:
         bar_chart(rep, rep.paths["png"])
+    return rep
+
+
+def write_report(store, parent_id: str, out_root: Path, html: bool = True) -> Report:
+    """Collect, format, write under out_root/<parent>/ (with the HTML page unless html=False) and log to
+    the parent run's report/."""
+    from ablate.sweep.bundle import export
+
+    rep = render(collect(store, parent_id), export(store, [parent_id]))
+    out = Path(out_root).absolute() / parent_id
+    write_files(rep, out)
     if html:
         import time
 

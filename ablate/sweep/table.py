@@ -108,26 +108,37 @@ class Report:
         return [r for r in self.runs if r["status"] != "FINISHED"]
 
 
-def collect(store, parent_id: str) -> Report:
+def sweep_records(store, parent_id: str) -> list[dict]:
+    """Every child run of a sweep as a plain record: name, variant, seed, status, ids, error, metrics, tags."""
     runs = store.client.search_runs([store.experiment_id], f"tags.mlflow.parentRunId = '{parent_id}'", max_results=5000)
+    return [{"name": r.info.run_name, "variant": r.data.tags.get("ablate.variant", "?"), "seed": r.data.tags.get("ablate.seed"),
+             "status": r.info.status, "run_id": r.info.run_id, "error": r.data.tags.get("ablate.error", ""),
+             "source_id": r.data.tags.get("ablate.reused_run", r.info.run_id), "metrics": dict(r.data.metrics),
+             "tags": {k: v for k, v in r.data.tags.items() if k.startswith("ablate.")}} for r in runs]
+
+
+def collect(store, parent_id: str) -> Report:
+    return build(sweep_records(store, parent_id))
+
+
+def build(records: list[dict]) -> Report:
+    """The table model of run records (`sweep_records`, or a results bundle's)."""
     rows: dict[str, dict[str, Cell]] = {}
     kinds: dict[str, dict[str, Cell]] = {}
     diags: dict[str, dict[str, Cell]] = {}
     closed: dict[str, dict[str, Cell]] = {}
     info = []
-    for r in sorted(runs, key=lambda r: (r.data.tags.get("ablate.variant", ""), r.data.tags.get("ablate.seed", ""))):
-        v = r.data.tags.get("ablate.variant", "?")
-        info.append({"name": r.info.run_name, "variant": v, "seed": r.data.tags.get("ablate.seed"), "status": r.info.status,
-                     "run_id": r.info.run_id, "error": r.data.tags.get("ablate.error", ""),
-                     "source_id": r.data.tags.get("ablate.reused_run", r.info.run_id)})
-        if r.info.status != "FINISHED":
+    for r in sorted(records, key=lambda r: (r["variant"], str(r["seed"]))):
+        v = r["variant"]
+        info.append({k: r[k] for k in ("name", "variant", "seed", "status", "run_id", "error", "source_id")})
+        if r["status"] != "FINISHED":
             continue
         cells = rows.setdefault(v, {k: Cell([]) for k in METRICS})
         for k in METRICS:
-            x = r.data.metrics.get(k)
+            x = r["metrics"].get(k)
             if x is not None and math.isfinite(x):
                 cells[k].values.append(x)
-        for k, x in r.data.metrics.items():
+        for k, x in r["metrics"].items():
             if k.startswith(tuple(f"{m}." for m in BY_KIND)) and math.isfinite(x):
                 kinds.setdefault(v, {}).setdefault(k, Cell([])).values.append(x)
             if (k in DIAGNOSTICS or PER_STEP.fullmatch(k)) and math.isfinite(x):

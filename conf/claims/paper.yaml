@@ -13,6 +13,9 @@
 # primary: the paper's headline claims, at most six, each with the sentence it tests; secondary: the rest.
 alpha: 0.05
 min_seeds: 3
+# a study's looks come after 3, 6, 9, ... seeds of at most 12: O'Brien-Fleming-type spending would leave a claim
+# 0.0056 x alpha by 6 seeds, Pocock type 0.62 x alpha, so that a clear effect stops the study early
+spending: pocock
 # smallest effect of interest per metric, in its units: below it, a difference is negligible
 sesoi:
   ade: {value: 0.02, reason: "about 10 % of A's test ADE (0.195 m): a smaller change does not move a 2-s plan off its lane"}

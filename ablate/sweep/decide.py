@@ -1,0 +1,218 @@
+"""`ablate-decide`: a study that adds seeds until its claims are decided.
+
+    ablate-decide experiment=ablation max_seeds=12 budget_min=150
+    ablate-decide experiment=ablation max_seeds=12 budget_min=150 results=docs/results.md
+
+Round by round: train the seeds the round needs (`ablate-train -m`, the real sweep path: runs already in the store
+are reused by config hash), join them to the study's results bundle (`bundle=`, default docs/results/study), record
+the look, recompute the claims (`ablate.sweep.claims`: Holm within each family, each claim's level spent over its
+looks), and plan the next round: `seeds_per_round` more seeds, only for the configurations an undecided claim
+compares. It stops when every claim is decided, at `max_seeds`, or when the next round, timed from the runs' own
+wall times, would end past `budget_min`. The bundle is written after every round, whole or not at all, so a study
+killed at any point, or continued on another machine from the committed bundle, trains only what is missing.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from ablate.sweep.bundle import Bundle, export, load, save
+from ablate.sweep.claims import ClaimsConfig, Result, evaluate_claims, load_config, markdown
+
+log = logging.getLogger("ablate.decide")
+ROOT = Path(__file__).resolve().parents[2]
+CLAIMS = ROOT / "conf" / "claims" / "paper.yaml"
+KEYS: dict[str, str | int | float] = {"max_seeds": 12, "budget_min": 150.0, "seeds_per_round": 3, "bundle": "docs/results/study", "results": "",
+        "root": "runs", "claims": str(CLAIMS)}
+
+
+class StudyError(RuntimeError):
+    pass
+
+
+@dataclass
+class Settings:
+    overrides: list[str]  # what goes to ablate-train
+    max_seeds: int
+    budget_min: float
+    seeds_per_round: int
+    bundle: Path
+    results: Path | None
+    root: str
+    claims: Path
+
+
+def parse(argv: list[str]) -> Settings:
+    own: dict[str, str] = {}
+    rest = []
+    for a in argv:
+        key, eq, value = a.partition("=")
+        if eq and key in KEYS:
+            own[key] = value
+        elif a.startswith("-"):
+            raise StudyError(f"unknown option {a}; ablate-decide takes key=value: {', '.join(KEYS)}, and ablate-train's "
+                             "overrides (experiment=ablation, ...)")
+        else:
+            rest.append(a)
+    if not any(a.startswith("experiment=") for a in rest):
+        raise StudyError("give the study's sweep: experiment=ablation (or another preset of conf/experiment/)")
+    bad = [a for a in rest if a.partition("=")[0] in ("variant", "seed")]
+    if bad:
+        raise StudyError(f"{bad[0]}: the study chooses the variants and seeds of each round itself")
+    try:
+        s = Settings(rest, int(own.get("max_seeds", str(KEYS["max_seeds"]))),
+                     float(own.get("budget_min", str(KEYS["budget_min"]))),
+                     int(own.get("seeds_per_round", str(KEYS["seeds_per_round"]))), Path(own.get("bundle", str(KEYS["bundle"]))),
+                     Path(own["results"]) if own.get("results") else None, own.get("root", "runs"),
+                     Path(own.get("claims", str(CLAIMS))))
+    except ValueError as err:
+        raise StudyError(f"a study setting is not a number: {err}") from None
+    if s.seeds_per_round < 1 or s.max_seeds < 2 or s.budget_min <= 0:
+        raise StudyError("seeds_per_round must be >= 1, max_seeds >= 2 and budget_min > 0")
+    return s
+
+
+def labels(cfg: ClaimsConfig) -> list[str]:
+    return sorted({c.a for c in cfg.claims} | {c.b for c in cfg.claims})
+
+
+def plan_round(results: list[Result] | None, have: dict[str, list[int]], cfg: ClaimsConfig, max_seeds: int,
+               per_round: int) -> dict[str, list[int]]:
+    """The seeds each configuration should have after the next round: the first round gives every configuration
+    max(min_seeds, per_round) seeds; later rounds add per_round seeds (up to max_seeds) to the configurations an
+    undecided claim compares. {}: nothing left to train."""
+    if results is None:
+        first = list(range(min(max_seeds, max(cfg.min_seeds, per_round))))
+        return {v: first for v in labels(cfg)}
+    want: dict[str, list[int]] = {}
+    for r in results:
+        if r.verdict != "inconclusive":
+            continue
+        n = len(r.seeds)
+        if n >= max_seeds:
+            continue
+        target = list(range(min(max_seeds, max(n + per_round, cfg.min_seeds))))
+        for v in (r.claim.a, r.claim.b):
+            if len(want.get(v, [])) < len(target):
+                want[v] = target
+    return {v: s for v, s in want.items() if set(s) - set(have.get(v, []))}
+
+
+def look_of(b: Bundle) -> dict[str, list[int]]:
+    return {k: sorted(v) for k, v in b.by_label().items()}
+
+
+def evaluate(b: Bundle, cfg: ClaimsConfig, max_seeds: int) -> list[Result] | None:
+    from ablate.world import KINDS
+
+    runs = b.by_label()
+    if not b.looks or len(runs) < 2:
+        return None
+    return evaluate_claims(runs, cfg, KINDS, b.looks, max_seeds, b.cpu_minutes())
+
+
+def _train(s: Settings, jobs: dict[str, list[int]]) -> int:
+    """One `ablate-train -m` per set of seeds (the configurations sharing it), slowest first."""
+    groups: dict[tuple[int, ...], list[str]] = {}
+    for v, want in jobs.items():
+        groups.setdefault(tuple(want), []).append(v)
+    rc = 0
+    for group, vs in groups.items():
+        cmd = [str(Path(sys.executable).with_name("ablate-train")), "-m", *s.overrides, f"variant={','.join(sorted(vs, reverse=True))}",
+               f"seed={','.join(map(str, group))}", f"tracking.root={s.root}"]
+        print("ablate-decide: " + " ".join(cmd[1:]), flush=True)
+        rc = max(rc, subprocess.call(cmd))
+    return rc
+
+
+def run(s: Settings) -> int:
+    from ablate import tracking
+
+    cfg = load_config(s.claims)
+    started = time.monotonic()
+    b = load(s.bundle) if (s.bundle / "runs.json").exists() else Bundle()
+    study = {"overrides": s.overrides, "max_seeds": s.max_seeds, "claims": str(s.claims.resolve().relative_to(ROOT))
+             if s.claims.resolve().is_relative_to(ROOT) else str(s.claims)}
+    if b.study and b.study.get("overrides") != s.overrides:
+        raise StudyError(f"the bundle {s.bundle} belongs to the study `{' '.join(b.study['overrides'])}`; give the same "
+                         "overrides to continue it, or another bundle=PATH for a new study")
+    b.study = {**b.study, **study}
+    store = tracking.open_store(tracking.TrackingConfig(root=s.root))
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    results = evaluate(b, cfg, s.max_seeds)
+    while True:
+        have = look_of(b)
+        target = plan_round(results, have, cfg, s.max_seeds, s.seeds_per_round)
+        jobs = {v: sorted(set(seeds) - set(have.get(v, []))) for v, seeds in target.items()}
+        jobs = {v: seeds for v, seeds in jobs.items() if seeds}
+        if not jobs:
+            why = "every claim is decided" if results and all(r.verdict != "inconclusive" for r in results) else \
+                f"the undecided claims have max_seeds={s.max_seeds} seeds"
+            print(f"ablate-decide: stop: {why}")
+            break
+        minutes = b.cpu_minutes()
+        estimate = sum(minutes.get(v, 0.0) * len(seeds) for v, seeds in jobs.items()) / cores
+        elapsed = (time.monotonic() - started) / 60
+        if minutes and elapsed + estimate > s.budget_min:
+            print(f"ablate-decide: stop: the next round ({sum(map(len, jobs.values()))} runs, ≈ {estimate:.0f} min on "
+                  f"{cores} cores) would end at ≈ {elapsed + estimate:.0f} min, past budget_min={s.budget_min:g}")
+            break
+        print(f"ablate-decide: round {len(b.looks) + 1}: " + "; ".join(f"{v} seeds {','.join(map(str, x))}"
+                                                                       for v, x in sorted(jobs.items())), flush=True)
+        before = set(tracking.sweeps(store))
+        rc = _train(s, jobs)
+        new = [p for p in tracking.sweeps(store) if p not in before]
+        fresh = export(store, new)
+        joined = b.add(fresh.runs, fresh.samples, only_known=bool(b.runs))
+        look = look_of(b)
+        if not b.looks or look != b.looks[-1]:
+            b.looks.append(look)
+        save(b, s.bundle)
+        print(f"ablate-decide: {joined} runs joined the bundle {s.bundle} (ablate-train exit {rc})", flush=True)
+        if not joined and look == have:
+            raise StudyError(f"the round trained nothing new (ablate-train exited {rc}); see its report above")
+        results = evaluate(b, cfg, s.max_seeds)
+        if results is not None:
+            print(markdown(results, cfg, study_note(b)), flush=True)
+    if s.results is not None:
+        from ablate.sweep.docs import write_results_bundle
+
+        write_results_bundle(b, s.bundle, s.results, store)
+    decided = sum(r.verdict != "inconclusive" for r in results or [])
+    print(f"ablate-decide: {decided} of {len(results or [])} claims decided, {len(b.finished())} runs, "
+          f"{(time.monotonic() - started) / 60:.1f} min; bundle {s.bundle}")
+    return 0
+
+
+def study_note(b: Bundle) -> str:
+    if not b.study:
+        return ""
+    ns = [sorted({len(s) for s in look.values()}) for look in b.looks]
+    return (f" A study of {len(b.looks)} look(s) (seeds per configuration at each: "
+            f"{'; '.join('/'.join(map(str, n)) for n in ns)}; max_seeds {b.study.get('max_seeds')}): each claim's "
+            "level spent over its looks.")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    if args and args[0] in ("-h", "--help"):
+        print(__doc__)
+        print("settings (key=value): " + ", ".join(f"{k} (default {v})" for k, v in KEYS.items() if k != "claims"))
+        return 0
+    from ablate.tracking import TrackingError
+
+    try:
+        return run(parse(args))
+    except (StudyError, TrackingError, ValueError, FileNotFoundError) as err:
+        print(f"ablate-decide: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
