@@ -117,6 +117,9 @@ class ClaimsConfig:
             raise ValueError(f"claims: spending must be one of {', '.join(SPENDING)}, got {self.spending!r}")
         if self.min_seeds < 2:
             raise ValueError(f"claims: min_seeds must be >= 2 (a t-test needs a spread), got {self.min_seeds}")
+        for k, v in self.sesoi.items():
+            if not (math.isfinite(v.value) and v.value > 0):
+                raise ValueError(f"claims: sesoi.{k} must be a positive number in the metric's units, got {v.value}")
         primary = [c for c in self.claims if c.family == "primary"]
         if len(primary) > MAX_PRIMARY:
             raise ValueError(f"claims: {len(primary)} claims in the primary family; at most {MAX_PRIMARY} (the "

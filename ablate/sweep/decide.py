@@ -124,9 +124,9 @@ def _train(s: Settings, jobs: dict[str, list[int]]) -> int:
         groups.setdefault(tuple(want), []).append(v)
     rc = 0
     for group, vs in groups.items():
-        cmd = [str(Path(sys.executable).with_name("ablate-train")), "-m", *s.overrides, f"variant={','.join(sorted(vs, reverse=True))}",
+        cmd = [sys.executable, "-m", "ablate.train", "-m", *s.overrides, f"variant={','.join(sorted(vs, reverse=True))}",
                f"seed={','.join(map(str, group))}", f"tracking.root={s.root}"]
-        print("ablate-decide: " + " ".join(cmd[1:]), flush=True)
+        print("ablate-decide: ablate-train " + " ".join(cmd[3:]), flush=True)
         rc = max(rc, subprocess.call(cmd))
     return rc
 

@@ -107,15 +107,18 @@ def bar_chart(rep: Report, path: Path) -> Path:
 CLAIMS = Path(__file__).resolve().parents[2] / "conf" / "claims" / "paper.yaml"
 
 
-def claims(bundle, config: Path = CLAIMS):
-    """The claims' verdicts over a results bundle's finished runs (their per-sample test metrics; a study's looks
-    and max_seeds where the bundle is a study's), or None when it has fewer than two configurations with samples."""
+def claims(bundle, config: Path | None = None):
+    """The claims' verdicts over a results bundle's finished runs (their per-sample test metrics; a study's looks,
+    max_seeds and claims file where the bundle is a study's), or None when it has fewer than two configurations
+    with samples."""
     from ablate.sweep.claims import evaluate_claims, load_config
     from ablate.world import KINDS
 
     runs = bundle.by_label()
     if len(runs) < 2:
         return None
+    if config is None:
+        config = CLAIMS.parents[2] / bundle.study["claims"] if bundle.study.get("claims") else CLAIMS
     cfg = load_config(config)
     return cfg, evaluate_claims(runs, cfg, KINDS, bundle.looks or None, bundle.study.get("max_seeds"),
                                 bundle.cpu_minutes())

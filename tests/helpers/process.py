@@ -9,11 +9,12 @@ from pathlib import Path
 
 
 class Running:
-    """ablate-train in its own process group, its output read as it comes."""
+    """ablate-train (or another of ablate's commands: `module`) in its own process group, its output read as it
+    comes."""
 
-    def __init__(self, tmp: Path, args: list[str]):
+    def __init__(self, tmp: Path, args: list[str], module: str = "ablate.train"):
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        self.proc = subprocess.Popen([sys.executable, "-m", "ablate.train", *args], cwd=tmp, env=env, text=True,
+        self.proc = subprocess.Popen([sys.executable, "-m", module, *args], cwd=tmp, env=env, text=True,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
         self.lines: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)

@@ -1,0 +1,77 @@
+"""`ablate-decide`: rounds of seeds until the claims are decided, a bundle that survives kill -9, claims from the
+bundle identical to the claims from the store."""
+
+import json
+import os
+import signal
+from pathlib import Path
+
+import pytest
+
+from ablate.sweep.bundle import export, load, save
+from ablate.sweep.decide import StudyError, parse
+from ablate.sweep.report import claims
+from ablate.sweep.claims import markdown
+from ablate.tracking import TrackingConfig, open_store, sweeps
+from helpers.process import Running
+from helpers.train import TINY
+
+# cv_ade is constant velocity's, the same for every variant: its claim stays undecided, so the study runs to
+# max_seeds whatever the tiny models' ADE says
+CLAIMS = """alpha: 0.05
+min_seeds: 3
+spending: pocock
+sesoi:
+  ade: {value: 0.02, reason: "test"}
+claims:
+  - {claim: "B's ADE is worse than A's", metric: ade, a: B, b: A, kind: greater, family: primary, paper: "x"}
+  - {claim: "constant velocity is no worse for B", metric: cv_ade, a: B, b: A, kind: noninferior, margin: 0.0}
+"""
+
+
+def study(tmp: Path) -> list[str]:
+    (tmp / "claims.yaml").write_text(CLAIMS)
+    return ["experiment=smoke", "max_seeds=4", "seeds_per_round=1", f"bundle={tmp}/bundle", f"root={tmp}/runs",
+            f"claims={tmp}/claims.yaml", f"data.root={tmp}/cache", *TINY, "closed_loop.enabled=false",
+            "interpret.enabled=false", f"hydra.sweep.dir={tmp}/sweeps/" + "${now:%H-%M-%S-%f}"]
+
+
+def test_the_study_refuses_what_it_chooses_itself_and_bad_settings():
+    with pytest.raises(StudyError, match="experiment="):
+        parse(["max_seeds=4"])
+    with pytest.raises(StudyError, match="chooses the variants and seeds"):
+        parse(["experiment=ablation", "seed=0,1"])
+    with pytest.raises(StudyError, match="not a number"):
+        parse(["experiment=ablation", "max_seeds=many"])
+
+
+@pytest.mark.slow
+def test_a_study_killed_mid_round_resumes_from_its_bundle_and_its_claims_match_the_store(tmp_path):
+    args = study(tmp_path)
+    first = Running(tmp_path, args, module="ablate.sweep.decide")
+    assert first.wait_for("ablate-decide: round 2", 600), first.output[-3000:]
+    os.killpg(first.proc.pid, signal.SIGKILL)  # mid-round: the bundle holds round 1, the store whatever finished
+    first.finish()
+    b = load(tmp_path / "bundle")
+    assert [sorted(x) for x in b.looks] == [["A", "B"]] and b.looks[0] == {"A": [0, 1, 2], "B": [0, 1, 2]}
+    again = Running(tmp_path, args, module="ablate.sweep.decide")
+    assert again.finish(600) == 0, again.output[-3000:]
+    assert "stop: the undecided claims have max_seeds=4 seeds" in again.output
+    b = load(tmp_path / "bundle")
+    assert len(b.finished()) == 8 and [x["A"] for x in b.looks] == [[0, 1, 2], [0, 1, 2, 3]]
+    assert len({r["config_hash"] for r in b.finished()}) == 8 and len({r["config_key"] for r in b.finished()}) == 2
+    # nothing trained twice: one trained (not reused) FINISHED run per configuration and seed
+    store = open_store(TrackingConfig(root=str(tmp_path / "runs")))
+    trained = [r for r in store.client.search_runs([store.experiment_id], "attributes.status = 'FINISHED'")
+               if r.data.tags.get("ablate.config_hash") and "ablate.reused_run" not in r.data.tags]
+    assert len(trained) == 8 == len({r.data.tags["ablate.config_hash"] for r in trained})
+    # the claims from the committed bundle and from the store (the same runs, the study's looks) to the last digit
+    fresh = export(store, sweeps(store))
+    fresh.looks, fresh.study = b.looks, b.study
+    from_store, from_bundle = claims(fresh), claims(b)
+    assert [r.per_seed for r in from_store[1]] == [r.per_seed for r in from_bundle[1]]
+    assert markdown(from_store[1], from_store[0]) == markdown(from_bundle[1], from_bundle[0])
+    assert [r.verdict for r in from_bundle[1]][1] == "inconclusive"
+    # a bundle saved again reads back the same
+    save(fresh, tmp_path / "again")
+    assert json.loads((tmp_path / "again" / "study.json").read_text())["looks"] == b.looks
