@@ -1,0 +1,73 @@
+"""Results bundles: whole on disk, read back exactly, one configuration per label, joins only what they lack."""
+
+import numpy as np
+import pytest
+
+from ablate.sweep import variance
+from ablate.sweep.bundle import Bundle, load, save
+from ablate.sweep.report import claims, render
+from ablate.sweep.table import build
+
+SCENES = np.arange(100, 140)
+
+
+def record(variant: str, seed: int, key: str | None = None, status: str = "FINISHED", recipe: str = "default"):
+    return {"name": f"{variant}-seed{seed}", "variant": variant, "seed": seed, "status": status, "error": "",
+            "metrics": {"test.ade": 0.2 + seed / 100}, "run_id": f"r{variant}{seed}{recipe}", "source_id": f"r{variant}{seed}",
+            "config_hash": f"{variant}{seed}{recipe}", "config_key": key or f"{variant}{recipe}", "commit": "abc",
+            "choices": {"variant": variant, "recipe": recipe}, "start_ms": 0, "end_ms": 120_000, "threads": 1}
+
+
+def synthetic(recipes=("default",), seeds=range(4), rng_seed=0) -> Bundle:
+    rng = np.random.default_rng(rng_seed)
+    b = Bundle()
+    for recipe in recipes:
+        for s in seeds:
+            for v, shift in (("A", 0.0), ("B", 0.01), ("D", 0.0), ("E", 0.0)):
+                r = record(v, s, recipe=recipe)
+                x = {"ade": rng.normal(0.3 + shift, 0.05, len(SCENES)).astype(np.float32), "scene": SCENES,
+                     "fde": rng.normal(0.6, 0.1, len(SCENES)).astype(np.float32),
+                     "collision_m2": rng.uniform(0, 0.01, len(SCENES)).astype(np.float32),
+                     "entropy_norm": rng.uniform(0.4, 0.9, len(SCENES)).astype(np.float32),
+                     "kind": np.zeros(len(SCENES), np.float32)}
+                b.add([r], {r["config_hash"]: x})
+    return b
+
+
+def test_a_bundle_reads_back_exactly_and_gives_the_same_claims(tmp_path):
+    b = synthetic()
+    b.looks = [{"A": [0, 1, 2], "B": [0, 1, 2]}]
+    save(b, tmp_path / "b")
+    again = load(tmp_path / "b")
+    assert again.runs == sorted(b.runs, key=lambda r: (r["variant"], r["seed"] is None, r["seed"], r["config_hash"]))
+    assert again.looks == b.looks and set(again.samples) == set(b.samples)
+    assert all(np.array_equal(again.samples[h][k], b.samples[h][k]) for h in b.samples for k in b.samples[h])
+    assert render(build(again.runs), again).claims == render(build(b.runs), b).claims != ""
+    assert [r.per_seed for r in claims(again)[1]] == [r.per_seed for r in claims(b)[1]]
+
+
+def test_a_bundle_joins_only_what_it_lacks_and_refuses_two_configurations_under_one_label():
+    b = synthetic(seeds=range(2))
+    assert b.add([record("A", 0)], {}) == 0  # finished already
+    assert b.add([record("A", 9, key="elsewhere")], {}, only_known=True) == 0  # another configuration
+    assert b.add([record("A", 9)], {}, only_known=True) == 1
+    assert b.cpu_minutes()["A"] == pytest.approx(2.0)
+    b.add([record("B", 5, key="B-other")], {"B5default": {"ade": np.zeros(40), "scene": SCENES}})
+    with pytest.raises(ValueError, match="two configurations are labelled B"):
+        b.by_label()
+
+
+def test_a_damaged_bundle_is_refused_in_one_line(tmp_path):
+    save(synthetic(), tmp_path / "b")
+    (tmp_path / "b" / "samples.npz").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="unreadable"):
+        load(tmp_path / "b")
+    with pytest.raises(FileNotFoundError, match="not a results bundle"):
+        load(tmp_path / "nothing")
+
+
+def test_the_variance_table_has_a_row_per_lever_and_effect():
+    text = variance.table(synthetic(recipes=("default", "sequential_init")))
+    rows = [ln for ln in text.splitlines()[2:]]
+    assert [r.split(" | ")[0].strip("| ") for r in rows] == ["default", "default", "sequential_init", "sequential_init"]
+    assert rows[0].split(" | ")[5] == "1.00"  # the default's SD against itself
