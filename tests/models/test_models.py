@@ -147,3 +147,48 @@ def test_build_refuses_what_the_raster_cannot_give():
         build_model(model_config("D"), no_objects, WorldConfig())
     with pytest.raises(ValueError, match="channel group 'lidar' is not defined"):
         build_model(ModelConfig(bottleneck_input="lidar"), RasterConfig(), WorldConfig())
+
+
+def _weights(module: torch.nn.Module) -> dict[str, torch.Tensor]:
+    return {k: v.detach().clone() for k, v in module.state_dict().items()}
+
+
+def _same(a: torch.nn.Module, b: torch.nn.Module) -> bool:
+    wa, wb = _weights(a), _weights(b)
+    return wa.keys() == wb.keys() and all(torch.equal(wa[k], wb[k]) for k in wa)
+
+
+def test_variants_of_one_seed_share_the_initial_weights_of_the_parts_they_share():
+    """Common random numbers: a component's initial weights depend on (seed, its name) alone. A and B share
+    FeatureNet and AgentRNN (same shapes) although B builds an attention MLP between them; D and E share their
+    perception branch and F_S; another seed gives other weights; model.init=sequential is the old single stream,
+    in which B's AgentRNN differs from A's because the attention consumed random numbers first."""
+    build = lambda name, seed, *o: build_model(model_config(name, *SMALL, *o), RasterConfig(), WorldConfig(), seed)
+    a, b, c = build("A", 0), build("B", 0), build("A", 1)
+    assert _same(a.features, b.features) and _same(a.agent, b.agent)
+    assert not _same(a.features, c.features) and not _same(a.agent, c.agent)
+    d, e = build("D", 0), build("E", 0)
+    assert _same(d.object_features, e.object_features) and _same(d.perception_rnn, e.perception_rnn)
+    assert _same(d.bottleneck.dense, e.bottleneck.dense) and _same(d.features, a.features)
+    torch.manual_seed(0)
+    a_seq = build("A", 0, "model.init=sequential")
+    torch.manual_seed(0)
+    b_seq = build("B", 0, "model.init=sequential")
+    assert _same(a_seq.features, b_seq.features) and not _same(a_seq.agent, b_seq.agent)
+    torch.manual_seed(123)
+    assert _same(build("A", 0).agent, a.agent)  # the global stream does not reach a per-component init
+
+
+def test_variants_of_one_seed_see_the_same_batches_in_the_same_order():
+    from ablate.data.batches import Batches
+
+    class Tiny(torch.utils.data.Dataset):
+        def __len__(self):
+            return 32
+
+        def __getitem__(self, i):
+            return {"i": torch.tensor(i)}
+
+    order = lambda seed: [next(bs)["i"].tolist() for bs in [Batches(Tiny(), 4, torch.Generator().manual_seed(seed))]
+                          for _ in range(12)]
+    assert order(0) == order(0) != order(1)
