@@ -90,6 +90,15 @@ class Bundle:
         return {k: sorted(v) for k, v in out.items()}
 
 
+def study_note(b: Bundle) -> str:
+    if not b.study:
+        return ""
+    ns = [sorted({len(s) for s in look.values()}) for look in b.looks]
+    return (f" A study of {len(b.looks)} look(s) (seeds per configuration at each: "
+            f"{'; '.join('/'.join(map(str, n)) for n in ns)}; max_seeds {b.study.get('max_seeds')}): each claim's "
+            "level spent over its looks.")
+
+
 def save(b: Bundle, folder: Path) -> None:
     folder = Path(folder)
     buf = io.BytesIO()

@@ -22,7 +22,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ablate.sweep.bundle import Bundle, export, load, save
+from ablate.sweep.bundle import Bundle, export, load, save, study_note
 from ablate.sweep.claims import ClaimsConfig, Result, evaluate_claims, load_config, markdown
 
 log = logging.getLogger("ablate.decide")
@@ -188,15 +188,6 @@ def run(s: Settings) -> int:
     print(f"ablate-decide: {decided} of {len(results or [])} claims decided, {len(b.finished())} runs, "
           f"{(time.monotonic() - started) / 60:.1f} min; bundle {s.bundle}")
     return 0
-
-
-def study_note(b: Bundle) -> str:
-    if not b.study:
-        return ""
-    ns = [sorted({len(s) for s in look.values()}) for look in b.looks]
-    return (f" A study of {len(b.looks)} look(s) (seeds per configuration at each: "
-            f"{'; '.join('/'.join(map(str, n)) for n in ns)}; max_seeds {b.study.get('max_seeds')}): each claim's "
-            "level spent over its looks.")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -127,7 +127,7 @@ def claims(bundle, config: Path | None = None):
 def render(rep: Report, bundle) -> Report:
     """The claims and the Markdown of a table model, from the bundle of its runs."""
     from ablate.sweep import claims as claims_md
-    from ablate.sweep.decide import study_note
+    from ablate.sweep.bundle import study_note
 
     verdicts = claims(bundle)
     if verdicts is not None:
