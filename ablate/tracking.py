@@ -83,6 +83,14 @@ def _check_sqlite(path: Path) -> None:
                                 "or set tracking.root (or tracking.uri) to another place")
 
 
+def _check_not_emptied(path: Path) -> None:
+    """An empty (0-byte) store file is a store that lost its contents, not a new one: MLflow would silently make a
+    new, empty store of it and every run it held would seem never to have existed."""
+    if path.is_file() and path.stat().st_size == 0:
+        raise TrackingError(f"the tracking store {path} is an empty file (0 bytes), not a new store; restore it from a "
+                            "backup, or delete it to start a new, empty store")
+
+
 def _bounded_http(cfg: TrackingConfig) -> None:
     """Short, bounded retries for every MLflow HTTP call of this process."""
     os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "1")
@@ -121,6 +129,8 @@ def open_store(cfg: TrackingConfig) -> Store:
     guard = contextlib.nullcontext() if not uri.startswith("sqlite:") else locked(Path(uri.split(":///", 1)[-1]).parent)
     try:
         with guard:
+            if uri.startswith("sqlite:"):  # under the lock: a store being created by another process is whole here
+                _check_not_emptied(Path(uri.split(":///", 1)[-1]))
             client = MlflowClient(tracking_uri=uri)
             client._tracking_client.store  # the store (and its migrations) is built here, under the lock
             exp = client.get_experiment_by_name(cfg.experiment)
@@ -128,6 +138,8 @@ def open_store(cfg: TrackingConfig) -> Store:
                 exp_id = exp.experiment_id
             else:
                 exp_id = client.create_experiment(cfg.experiment, artifact_location=artifact_root(cfg, uri))
+    except TrackingError:
+        raise
     except Exception as err:  # MLflow raises many kinds; the message is what the user needs
         raise TrackingError(f"cannot open the tracking store {uri}: {_first_line(err)}") from None
     return Store(client, uri, exp_id)

@@ -69,6 +69,17 @@ def test_bad_input_fails_before_anything_runs(tmp_path, args, message, capsys):
     assert not (tmp_path / "cache").exists() and not (tmp_path / "sweeps").exists()
 
 
+def test_an_emptied_store_is_refused_not_replaced(tmp_path, capsys):
+    """A 0-byte mlflow.db is a store that lost its contents: refused in one line, left as it is (a new store made of
+    it would hide that every run it held is gone)."""
+    (tmp_path / "runs").mkdir()
+    (tmp_path / "runs" / "mlflow.db").write_bytes(b"")
+    code, err = _preflight(tmp_path, [], capsys)
+    lines = [l for l in err.strip().splitlines() if l.startswith("ablate-train: error:")]
+    assert code == 2 and len(lines) == 1 and "is an empty file (0 bytes), not a new store" in lines[0], err[-2000:]
+    assert (tmp_path / "runs" / "mlflow.db").stat().st_size == 0
+
+
 @pytest.mark.slow
 def test_bad_input_on_the_command_line_is_one_line_and_exit_2(tmp_path):
     res = train(tmp_path, "-m", "variant=A,Z")
