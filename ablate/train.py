@@ -224,7 +224,16 @@ def _app(cfg: DictConfig) -> None:
         if HydraConfig.get().mode == RunMode.MULTIRUN:
             log.exception("job %s failed: %s", HydraConfig.get().job.num, err)
             return
-        raise
+        import traceback
+
+        where = Path(HydraConfig.get().runtime.output_dir) / "traceback.txt"  # the run has it too (FAILED)
+        with contextlib.suppress(OSError):
+            where.parent.mkdir(parents=True, exist_ok=True)
+            where.write_text("".join(traceback.format_exception(err)))
+        first = (str(err).strip().splitlines() or [""])[0][:300]
+        print(f"ablate-train: error: the run crashed: {err.__class__.__name__}: {first} (its traceback: {where}; "
+              "the run ended FAILED)", file=sys.stderr)
+        sys.exit(1)
 
 
 @contextlib.contextmanager

@@ -263,3 +263,18 @@ def test_a_read_only_store_is_one_line_before_anything_runs(tmp_path, read_only_
     code, err = _preflight(tmp_path, [], capsys)
     assert code == 2 and err.count("\n") == 1, err
     assert f"the tracking store {read_only_store} is read-only; make it writable" in err
+
+
+@pytest.mark.slow
+def test_a_single_run_that_crashes_ends_in_one_line_with_its_traceback_kept(tmp_path):
+    """An unexpected exception in a single run: one line on stderr that names it and where its traceback is, exit 1,
+    traceback.txt in the run's folder and on the run, which ends FAILED. (The trigger is a value the schema does not
+    yet range-check: the expert's maximum acceleration 0 divides by zero while the data is built.)"""
+    res = train(tmp_path, *TINY, "world.expert.accel_max_mps2=0")
+    last = res.stderr.strip().splitlines()[-1]
+    assert res.returncode == 1 and last.startswith("ablate-train: error: the run crashed: ZeroDivisionError"), res.stderr
+    assert "Traceback" not in res.stderr, res.stderr[-2000:]
+    assert (tmp_path / "single" / "s" / "traceback.txt").read_text().startswith("Traceback")
+    s = store(tmp_path)
+    (run,) = s.client.search_runs([s.experiment_id], "")
+    assert run.info.status == "FAILED" and "traceback.txt" in {a.path for a in s.client.list_artifacts(run.info.run_id)}
