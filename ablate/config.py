@@ -6,7 +6,7 @@ import dataclasses
 import difflib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, ClassVar, cast
 
 import yaml
 from hydra import compose, initialize_config_dir
@@ -30,6 +30,7 @@ VARIANTS = tuple(sorted(p.stem for p in (CONF_DIR / "variant").glob("*.yaml"))) 
 
 @dataclass
 class AppConfig:
+    RANGES: ClassVar[dict[str, str]] = {"seed": ">= 0"}
     world: WorldConfig = field(default_factory=WorldConfig)
     raster: RasterConfig = field(default_factory=RasterConfig)
     data: DataConfig = field(default_factory=DataConfig)
@@ -44,8 +45,9 @@ class AppConfig:
     force: bool = False
 
     def __post_init__(self) -> None:
-        if self.seed < 0:
-            raise ValueError(f"seed must be >= 0, got {self.seed}")
+        from ablate import ranges
+
+        ranges.check(self)  # every number within the range its field declares
         self.raster.check_horizon(self.world.speed_limit_mps[1], self.world.horizon_s)
         if self.closed_loop.enabled and self.closed_loop.scenes > self.data.test.n:
             raise ValueError(f"closed_loop.scenes={self.closed_loop.scenes} exceeds the test split's {self.data.test.n} "

@@ -6,10 +6,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import ClassVar
 
 
 @dataclass
 class TrainerConfig:
+    RANGES: ClassVar[dict[str, str]] = {
+        "steps": ">= 1", "batch_size": ">= 1", "eval_every": ">= 1", "threads": ">= 1", "seed": ">= 0",
+        "divergence": ">= 0", "divergence_steps": ">= 1", "snapshot_every": ">= 0", "budget_s": ">= 0",
+        "average_last": ">= 0", "devices": ">= 1", "nodes": ">= 1"
+    }
     steps: int = 300
     batch_size: int = 16
     eval_every: int = 100
@@ -72,6 +78,10 @@ class TrainerConfig:
 class OptimConfig:
     """Adam with an exponentially decaying learning rate (the paper's training), or a cosine decay to zero at
     trainer.steps (lever `cosine`; at the `ablation` budget it trained worse: README, Results)."""
+    RANGES: ClassVar[dict[str, str]] = {
+        "lr": "(0, 10]", "lr_decay": "(0, 1]", "lr_decay_steps": ">= 1", "grad_clip": "> 0", "eps": "> 0",
+        "warmup_steps": ">= 0"
+    }
 
     lr: float = 1e-3
     schedule: str = "exp"  # exp: times lr_decay every lr_decay_steps | cosine: half a cosine to 0 at trainer.steps
@@ -108,6 +118,12 @@ SCHEDULES = ("exp", "cosine")
 
 @dataclass
 class LossWeights:
+    RANGES: ClassVar[dict[str, str]] = {
+        "waypoint": "[0, 10000]", "offset": "[0, 10000]", "heading": "[0, 10000]", "speed": "[0, 10000]",
+        "box": "[0, 10000]", "collision": "[0, 10000]", "onroad": "[0, 10000]", "geometry": "[0, 10000]",
+        "perception": "[0, 10000]", "entropy": "[0, 10000]", "waypoint_l1": "[0, 10000]",
+        "waypoint_sigma": "[0, 100]"
+    }
     waypoint: float = 1.0
     offset: float = 5.0  # offsets are in cells (|o| <= model.offset_reach + 0.5): weighted up to matter next to the cross-entropy
     heading: float = 1.0

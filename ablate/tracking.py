@@ -22,7 +22,7 @@ import urllib.error
 import urllib.request
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, ClassVar, Iterator
 
 from ablate.fs import ensure_writable, locked
 
@@ -33,6 +33,7 @@ class TrackingError(RuntimeError):
 
 @dataclass
 class TrackingConfig:
+    RANGES: ClassVar[dict[str, str]] = {"timeout_s": "> 0", "flush_every": ">= 1", "stale_after_s": "> 0"}
     uri: str | None = None  # None: sqlite:///<runs>/mlflow.db ; or http(s)://host:port of a server
     root: str = "runs"
     experiment: str = "ablate"

@@ -19,6 +19,7 @@ import shutil
 import time
 import uuid
 from dataclasses import dataclass, field
+from typing import ClassVar
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +51,7 @@ log = logging.getLogger("ablate.data")
 
 @dataclass
 class SplitConfig:
+    RANGES: ClassVar[dict[str, str]] = {"seed_start": ">= 0", "n": ">= 1"}
     seed_start: int = 0
     n: int = 256
 
@@ -60,6 +62,7 @@ class SplitConfig:
 
 @dataclass
 class DataConfig:
+    RANGES: ClassVar[dict[str, str]] = {"workers": ">= 0", "past_dropout": "[0, 1]", "perturb_train": "[0, 1]"}
     root: str = "runs/cache"
     workers: int = 0  # 0: every core
     past_dropout: float = 0.0  # ChauffeurNet drops the past-poses channel of a training sample with this probability

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 from ablate.world.scene import MAX_EPISODE_S
 
@@ -11,6 +12,10 @@ POLICIES = ("expert", "cv")  # the references; a trained run is named by its run
 
 @dataclass
 class ClosedLoopConfig:
+    RANGES: ClassVar[dict[str, str]] = {
+        "scenes": ">= 1", "horizon_s": "> 0", "track_step": ">= 1", "stuck_s": "> 0", "batch": ">= 1",
+        "counterfactuals": ">= 0", "strip_every": ">= 1"
+    }
     enabled: bool = False  # drive every trained run after its test evaluation (its metrics: closed_loop.*)
     scenes: int = 200  # the first test-split seeds
     horizon_s: float = 8.0  # a scene ends earlier on a collision or when the ego leaves the drivable area

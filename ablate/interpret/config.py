@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 
 @dataclass
 class InterpretConfig:
+    RANGES: ClassVar[dict[str, str]] = {
+        "panel_seed": ">= 0", "per_kind": ">= 1", "episodes": ">= 0", "episode_s": "> 0", "strip_every": ">= 1",
+        "counterfactuals": ">= 0", "pairs_shown": ">= 0", "failures": ">= 0", "tile_px": ">= 1"
+    }
     enabled: bool = True  # variants without attention skip the pass whatever this says
     panel_seed: int = 3_000_000  # panel scene j of kind i: seed panel_seed + j*100 + i; episode e: + 50 + e
     per_kind: int = 1  # panel scenes per scenario kind

@@ -6,6 +6,7 @@ composed by `ablate.config.load`); impossible combinations fail here. It imports
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 BOTTLENECKS = ("none", "bottleneck")
 PERCEPTIONS = ("none", "rnn")
@@ -23,6 +24,7 @@ def _choice(key: str, value: str, valid) -> None:
 class FeatureNetConfig:
     """Convolutional encoder: a stem, one stage per halving (residual blocks), dilated context blocks
     at the output stride (the receptive field), multi-scale skips pooled to the output, d channels out."""
+    RANGES: ClassVar[dict[str, str]] = {"width": ">= 1", "out_channels": ">= 1", "stride": ">= 1", "blocks": ">= 1"}
 
     width: int = 16  # channels after the stem; doubled per stage up to out_channels
     out_channels: int = 32  # d
@@ -51,6 +53,10 @@ class FeatureNetConfig:
 
 @dataclass
 class ModelConfig:
+    RANGES: ClassVar[dict[str, str]] = {
+        "attention_hidden": ">= 1", "z_dim": ">= 1", "agent_hidden": ">= 1", "rnn_kernel": ">= 1",
+        "offset_reach": ">= 0"
+    }
     feature_net: FeatureNetConfig = field(default_factory=FeatureNetConfig)
     attention: str = "none"  # none | mlp | local | atrous
     attention_hidden: int = 32

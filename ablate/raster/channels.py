@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -62,6 +63,9 @@ def channel_indices(names: list[str], past_frames: int = PAST_FRAMES) -> list[in
 @dataclass
 class RasterConfig:
     """Ego-centred, heading-up top-down view. The ego sits `ego_ahead_frac` of the view from the top."""
+    RANGES: ClassVar[dict[str, str]] = {
+        "size_px": ">= 8", "m_per_px": "> 0", "ego_ahead_frac": "(0, 1]", "line_width_m": "> 0"
+    }
 
     size_px: int = 96
     m_per_px: float = 0.5

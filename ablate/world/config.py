@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 KINDS = (
     "cruise",
@@ -24,6 +25,12 @@ def _range(name: str, r: list[float], lo: float = 0.0) -> None:
 @dataclass
 class ExpertConfig:
     """Driver model shared by the ego's expert and every other vehicle (IDM + stop targets)."""
+    RANGES: ClassVar[dict[str, str]] = {
+        "accel_max_mps2": "> 0", "decel_comfort_mps2": "> 0", "decel_max_mps2": "> 0", "jerk_max_mps3": "> 0",
+        "headway_s": ">= 0", "min_gap_m": ">= 0", "stop_line_gap_m": ">= 0", "lateral_accel_max_mps2": "> 0",
+        "curvature_max_1pm": "> 0", "curvature_rate_max_1pms": "> 0", "stop_sign_wait_s": ">= 0",
+        "nudge_clearance_m": ">= 0", "yield_margin_s": ">= 0"
+    }
 
     accel_max_mps2: float = 1.8  # IDM a
     decel_comfort_mps2: float = 3.0  # yellow-light / crosswalk decision threshold, speed envelope
@@ -43,6 +50,7 @@ class ExpertConfig:
 @dataclass
 class PerturbConfig:
     """ChauffeurNet's "synthesizing the worst": shift the current pose, label the recovery."""
+    RANGES: ClassVar[dict[str, str]] = {"prob": "[0, 1]", "lateral_m": ">= 0", "heading_rad": ">= 0"}
 
     prob: float = 0.0
     lateral_m: float = 1.0
@@ -55,6 +63,9 @@ class PerturbConfig:
 
 @dataclass
 class WorldConfig:
+    RANGES: ClassVar[dict[str, str]] = {
+        "dt_s": "> 0", "past_frames": ">= 1", "future_steps": ">= 1", "warmup_s": ">= 0", "mix_prob": "[0, 1]"
+    }
     dt_s: float = 0.2
     past_frames: int = 5  # the current frame included
     future_steps: int = 10  # K

@@ -42,6 +42,8 @@ BAD = [
     (["tracking.uri=sqlite:////etc/passwd"], "the tracking store /etc/passwd exists but is not an SQLite database"),
     (["hydra/launcher=fast"], "Could not find 'hydra/launcher/fast'; available options: basic, joblib, local"),
     (["seed=-1"], "seed must be >= 0, got -1"),
+    (["world.expert.accel_max_mps2=0"], "world.expert.accel_max_mps2 must be > 0, got 0"),
+    (["loss.perception=1e300"], "loss.perception must lie in [0, 10000], got 1e+300"),
     (["variant=B", "model.attention=global"], "model.attention: unknown attention kind 'global'; valid: none, mlp"),
     (["-m", "variant=F", "model.pooling=mean,median"], "model.pooling: unknown pooling 'median'"),
 ]
@@ -267,10 +269,14 @@ def test_a_read_only_store_is_one_line_before_anything_runs(tmp_path, read_only_
 
 @pytest.mark.slow
 def test_a_single_run_that_crashes_ends_in_one_line_with_its_traceback_kept(tmp_path):
-    """An unexpected exception in a single run: one line on stderr that names it and where its traceback is, exit 1,
-    traceback.txt in the run's folder and on the run, which ends FAILED. (The trigger is a value the schema does not
-    yet range-check: the expert's maximum acceleration 0 divides by zero while the data is built.)"""
-    res = train(tmp_path, *TINY, "world.expert.accel_max_mps2=0")
+    """An unexpected exception in a single run (here a fit that divides by zero, patched in): one line on stderr
+    that names it and where its traceback is, exit 1, traceback.txt in the run's folder and on the run, which ends
+    FAILED."""
+    import sys
+
+    crash = ("import sys, ablate.engine as e; e.fit = lambda *a, **k: 1 / 0; from ablate.train import main; "
+             f"sys.argv = ['ablate-train', *{[f'data.root={tmp_path}/cache', f'tracking.root={tmp_path}/runs', f'hydra.run.dir={tmp_path}/single/s', *TINY]!r}]; main()")
+    res = subprocess.run([sys.executable, "-c", crash], capture_output=True, text=True, cwd=tmp_path, timeout=300)
     last = res.stderr.strip().splitlines()[-1]
     assert res.returncode == 1 and last.startswith("ablate-train: error: the run crashed: ZeroDivisionError"), res.stderr
     assert "Traceback" not in res.stderr, res.stderr[-2000:]
