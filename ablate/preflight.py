@@ -48,14 +48,45 @@ def preflight(argv: list[str]) -> None:
     try:
         base, hydra_, swept = expand(argv)
         app = _components(load(base, hydra_))
+        apps = [app]
         for values in swept:
             for v in values:
-                _components(load(base + [v]))
-        if int(os.environ.get("RANK", "0")) == 0:  # under torchrun only rank 0 uses the store
+                apps.append(_components(load(base + [v])))
+        if int(os.environ.get("RANK", "0")) == 0:  # under torchrun only rank 0 uses the store and builds the data
             open_store(app.tracking)
+            _space(apps)
     except (ConfigError, TrackingError) as err:
         print(f"ablate-train: error: {err}", file=sys.stderr)
         sys.exit(2)
+
+
+def _space(apps) -> None:
+    """The dataset caches the run or sweep still has to build fit on their disk (a full disk would fail them half
+    built, or in every job at once)."""
+    from pathlib import Path
+
+    from ablate.data.cache import SPLITS, cache_bytes, cache_key, check, check_space, split_world
+
+    need: dict[Path, list[int]] = {}
+    seen: set[Path] = set()
+    for app in apps:
+        root = (Path(app.data.root) / "data").absolute()
+        for s in SPLITS:
+            world, split = split_world(app.world, app.data, s), getattr(app.data, s)
+            key = cache_key(world, app.raster, split)
+            folder = root / f"{s}-{key}"
+            if folder in seen or (folder.exists() and check(folder, key) is None):
+                continue
+            seen.add(folder)
+            need.setdefault(root, []).append(cache_bytes(world, app.raster, split.n))
+    for root, sizes in need.items():
+        where = root
+        while not where.exists() and where != where.parent:  # the folder may not exist yet: its disk does
+            where = where.parent
+        try:
+            check_space(where, sum(sizes), f"{len(sizes)} split(s) to build")
+        except OSError as err:
+            raise ConfigError(str(err)) from None
 
 
 def _components(app):

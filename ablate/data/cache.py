@@ -1,9 +1,15 @@
-"""On-disk dataset caches: uint8 memory-mapped arrays plus a manifest with checksums.
+"""On-disk dataset caches: uint8 arrays (.npy, read memory-mapped) plus a manifest with checksums.
 
 A cache is keyed by a hash of the world and raster configs, the split's seed range and
 DATA_VERSION. It is built in a temporary folder beside its final place and renamed into place
 only when complete, so an interrupted build leaves no half cache. A cache whose files no
 longer match their manifest is reported in one line and rebuilt.
+
+A full disk is an error, never a signal: the build checks the free space it needs first (its size is known),
+reserves every file's blocks (posix_fallocate) and writes samples through the file (os.pwrite), not through a
+memory map, whose page faults on a full filesystem would kill the process with SIGBUS. A worker that dies fails
+the build in one line (a process pool that notices: concurrent.futures), and every failure removes the temporary
+folder.
 """
 
 from __future__ import annotations
@@ -15,12 +21,14 @@ import json
 import logging
 import multiprocessing as mp
 import os
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 import shutil
 import time
 import uuid
 from dataclasses import dataclass, field
-from typing import ClassVar
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 from tqdm import tqdm
@@ -139,21 +147,52 @@ def sample_record(seed: int, world: WorldConfig, raster: RasterConfig) -> tuple[
     return arrays, meta
 
 
+def _data_offset(path: Path) -> int:
+    """Where the array's bytes start in a .npy file (after its header)."""
+    with open(path, "rb") as f:
+        np.lib.format.read_magic(f)
+        np.lib.format.read_array_header_1_0(f)
+        return f.tell()
+
+
 def _build_chunk(args: tuple) -> list[dict]:
     folder, world, raster, seeds, offset = args
     import cv2
 
     cv2.setNumThreads(1)  # one process per core
-    maps = {name: np.load(Path(folder) / f"{name}.npy", mmap_mode="r+") for name in array_specs(world, raster)}
-    metas = []
-    for k, seed in enumerate(seeds):
-        arrays, meta = sample_record(seed, world, raster)
-        for name, value in arrays.items():
-            maps[name][offset + k] = value
-        metas.append(meta)
-    for m in maps.values():
-        m.flush()
-    return metas
+    specs = array_specs(world, raster)
+    files = {name: os.open(Path(folder) / f"{name}.npy", os.O_WRONLY) for name in specs}
+    try:
+        starts = {name: _data_offset(Path(folder) / f"{name}.npy") for name in specs}
+        metas = []
+        for k, seed in enumerate(seeds):
+            arrays, meta = sample_record(seed, world, raster)
+            for name, value in arrays.items():
+                shape, dtype = specs[name]
+                row = np.ascontiguousarray(np.asarray(value, dtype=dtype).reshape(shape))
+                os.pwrite(files[name], row.tobytes(), starts[name] + (offset + k) * row.nbytes)  # ENOSPC, not SIGBUS
+            metas.append(meta)
+        for fd in files.values():
+            os.fsync(fd)
+        return metas
+    finally:
+        for fd in files.values():
+            os.close(fd)
+
+
+def cache_bytes(world: WorldConfig, raster: RasterConfig, n: int) -> int:
+    """The bytes a cache of n samples takes: its arrays, and a generous bound for its metadata and headers."""
+    arrays = sum(int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize for shape, dtype in
+                 array_specs(world, raster).values())
+    return n * (arrays + 4096) + (1 << 20)
+
+
+def check_space(root: Path, need: int, what: str) -> None:
+    """Refuse a build that cannot fit, before it starts."""
+    free = shutil.disk_usage(root).free
+    if free < need:
+        raise OSError(f"the dataset cache ({what}) needs {need / 2**20:.0f} MiB under {root}, "
+                                    f"{free / 2**20:.0f} MiB are free; free space there or set data.root elsewhere")
 
 
 def _sha256(path: Path) -> str:
@@ -260,10 +299,17 @@ def _build_locked(world: WorldConfig, raster: RasterConfig, split: SplitConfig, 
 
 def _write(tmp: Path, world: WorldConfig, raster: RasterConfig, split: SplitConfig, workers: int,
            progress: bool, name: str) -> None:
-    tmp.mkdir(parents=True)
     n = split.n
+    check_space(tmp.parent, cache_bytes(world, raster, n), f"{name}, {n} samples")
+    tmp.mkdir(parents=True)
     for arr, (shape, dtype) in array_specs(world, raster).items():
-        np.lib.format.open_memmap(tmp / f"{arr}.npy", mode="w+", dtype=dtype, shape=(n,) + shape).flush()
+        path = tmp / f"{arr}.npy"
+        with open(path, "wb") as f:  # the header, then every block of the array reserved: a full disk fails here
+            np.lib.format.write_array_header_1_0(f, {"descr": np.dtype(dtype).str, "fortran_order": False,
+                                                     "shape": (n,) + shape})
+            size = f.tell() + n * int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize
+            f.flush()
+            _reserve(f.fileno(), size)
     workers = workers or os.cpu_count() or 1
     seeds = list(split.seeds)
     size = max(1, min(64, n // (workers * 4) or 1))
@@ -276,14 +322,42 @@ def _write(tmp: Path, world: WorldConfig, raster: RasterConfig, split: SplitConf
             metas += _build_chunk(c)
             bar.update(len(c[3]))
     else:
-        with mp.get_context("spawn").Pool(workers) as pool:
-            for out in pool.imap(_build_chunk, chunks):
-                metas += out
-                bar.update(len(out))
+        metas = _in_pool(chunks, workers, bar)
     bar.close()
     with open(tmp / "meta.jsonl", "w") as f:
         for m in metas:
             f.write(json.dumps(m) + "\n")
+
+
+def _reserve(fd: int, size: int) -> None:
+    """Allocate the file's blocks now (ENOSPC here, not a signal later); where the filesystem cannot, set its size."""
+    try:
+        os.posix_fallocate(fd, 0, size)
+    except OSError as err:
+        if err.errno not in (errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL):
+            raise
+        os.ftruncate(fd, size)
+
+
+def _in_pool(chunks: list[tuple], workers: int, bar) -> list[dict]:
+    """The chunks over `workers` spawned processes, in order. A worker that dies fails the build in one line
+    instead of hanging it; an interrupt (Ctrl-C, SIGTERM) stops the workers at once."""
+    metas: list[dict] = []
+    pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))
+    try:
+        for out in pool.map(_build_chunk, chunks):
+            metas += out
+            bar.update(len(out))
+    except BrokenProcessPool:
+        raise OSError("a process building the dataset cache died (killed, or out of memory); run the same "
+                                 "command again, with data.workers=1 to see its error") from None
+    except BaseException:
+        for proc in list(getattr(pool, "_processes", {}).values()):  # do not wait for chunks nobody will read
+            proc.terminate()
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    return metas
 
 
 def _finish(tmp: Path, key: str, split: SplitConfig, world: WorldConfig, raster: RasterConfig, seconds: float) -> None:
