@@ -137,7 +137,7 @@ def run(s: Settings) -> int:
     cfg = load_config(s.claims)
     started = time.monotonic()
     b = load(s.bundle) if (s.bundle / "runs.json").exists() else Bundle()
-    study = {"overrides": s.overrides, "max_seeds": s.max_seeds, "claims": str(s.claims.resolve().relative_to(ROOT))
+    study = {"overrides": s.overrides, "max_seeds": s.max_seeds, "seeds_per_round": s.seeds_per_round, "claims": str(s.claims.resolve().relative_to(ROOT))
              if s.claims.resolve().is_relative_to(ROOT) else str(s.claims)}
     if b.study and b.study.get("overrides") != s.overrides:
         raise StudyError(f"the bundle {s.bundle} belongs to the study `{' '.join(b.study['overrides'])}`; give the same "

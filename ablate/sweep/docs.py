@@ -53,7 +53,8 @@ def write_results_bundle(bundle, folder: Path, path: Path, store=None) -> int:
         print(f"ablate-report: error: the bundle {folder} has no finished runs", file=sys.stderr)
         return 2
     study = bundle.study
-    what = (f"the study `ablate-decide {' '.join(study['overrides'])} max_seeds={study.get('max_seeds')}`"
+    what = (f"the study `ablate-decide {' '.join(study['overrides'])} max_seeds={study.get('max_seeds')} "
+            f"seeds_per_round={study.get('seeds_per_round', 3)}`"
             if study.get("overrides") else "a results bundle")
     source = f"`ablate-report --bundle {folder} --results {path}` from {what}, its bundle committed in `{folder}/`"
     return _results(bundle, path, source, store)
@@ -67,7 +68,7 @@ def _results(bundle, path: Path, source: str, store) -> int:
     import tempfile
 
     from ablate.sweep.claims import load_config, sesoi_table
-    from ablate.sweep.report import CLAIMS, render, write_files
+    from ablate.sweep.report import claims_file, render, write_files
     from ablate.sweep.table import build
 
     rep = render(build(bundle.runs), bundle)
@@ -87,7 +88,7 @@ def _results(bundle, path: Path, source: str, store) -> int:
     hashes = sorted({r["config_hash"] for r in finished})
     commits = sorted({r["commit"] for r in finished})
     cpu_h = sum((r["end_ms"] - r["start_ms"]) / 3.6e6 * r["threads"] for r in finished)
-    cfg = load_config(CLAIMS)
+    cfg = load_config(claims_file(bundle))
     primary = [c for c in cfg.claims if c.family == "primary"]
     recipe = path.parent / "recipe.md"
     lines = [

@@ -107,6 +107,11 @@ def bar_chart(rep: Report, path: Path) -> Path:
 CLAIMS = Path(__file__).resolve().parents[2] / "conf" / "claims" / "paper.yaml"
 
 
+def claims_file(bundle) -> Path:
+    """The claims a bundle is judged by: its study's own file, else conf/claims/paper.yaml."""
+    return CLAIMS.parents[2] / bundle.study["claims"] if bundle.study.get("claims") else CLAIMS
+
+
 def claims(bundle, config: Path | None = None):
     """The claims' verdicts over a results bundle's finished runs (their per-sample test metrics; a study's looks,
     max_seeds and claims file where the bundle is a study's), or None when it has fewer than two configurations
@@ -117,9 +122,7 @@ def claims(bundle, config: Path | None = None):
     runs = bundle.by_label()
     if len(runs) < 2:
         return None
-    if config is None:
-        config = CLAIMS.parents[2] / bundle.study["claims"] if bundle.study.get("claims") else CLAIMS
-    cfg = load_config(config)
+    cfg = load_config(config or claims_file(bundle))
     return cfg, evaluate_claims(runs, cfg, KINDS, bundle.looks or None, bundle.study.get("max_seeds"),
                                 bundle.cpu_minutes())
 
