@@ -32,8 +32,8 @@ def _batch(ds, n):
     return {k: torch.stack([ds[i][k] for i in range(n)]) for k in ds[0]}
 
 
-def _model(name):
-    return build_model(model_config(name, *SMALL), RasterConfig(), WorldConfig())
+def _model(name, seed=0):
+    return build_model(model_config(name, *SMALL), RasterConfig(), WorldConfig(), seed)
 
 
 @pytest.mark.slow
@@ -67,15 +67,22 @@ def test_the_default_recipe_drives_below_constant_velocity_on_a_few_hundred_samp
 
 
 def test_same_seed_same_weights(data):
-    def run():
-        seed_everything(3, 2)
-        m = _model("B")
+    """The same seed trains to the same weights; the steps do change them; another seed starts elsewhere."""
+    flat = lambda m: torch.cat([p.detach().flatten() for p in m.parameters()])
+
+    def run(seed=3):
+        seed_everything(seed, 2)
+        m = _model("B", seed)
+        init = flat(m).clone()
         opt = torch.optim.Adam(m.parameters(), lr=1e-3)
         for step in range(1, 4):
             train_step(m, _batch(data["train"], 4), opt, LossWeights(), step)
-        return torch.cat([p.detach().flatten() for p in m.parameters()])
+        return init, flat(m)
 
-    assert torch.equal(run(), run())
+    (init, trained), (init2, trained2) = run(), run()
+    assert torch.equal(init, init2) and torch.equal(trained, trained2)
+    assert (trained - init).abs().max() > 1e-4  # three Adam steps moved every run's weights
+    assert not torch.equal(run(seed=4)[0], init)
 
 
 def test_training_without_deterministic_mode_s_nan_fill_is_bit_identical(data):

@@ -14,8 +14,8 @@ def imports(path: Path) -> set[str]:
     tree = ast.parse(path.read_text())
     out = set()
     for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            out |= {a.name.split(".")[0] for a in node.names}
+        if isinstance(node, ast.Import):  # `import ablate.tracking` counts as ablate.tracking, not only ablate
+            out |= {a.name.split(".")[0] for a in node.names} | {a.name for a in node.names if "." in a.name}
         elif isinstance(node, ast.ImportFrom) and node.module:
             out.add(node.module.split(".")[0] if node.level == 0 else "")
             if node.module.startswith("ablate."):
@@ -44,6 +44,12 @@ def test_model_layers_import_no_orchestration(layer):
         found = imports(path)
         assert not found & {"hydra", "omegaconf", "mlflow"}, path
         assert not any(m.startswith(("ablate.config", "ablate.tracking", "ablate.sweep", "ablate.train")) for m in found), path
+
+
+def test_the_import_walk_sees_dotted_imports(tmp_path):
+    f = tmp_path / "m.py"
+    f.write_text("import ablate.tracking\nimport os.path\nfrom ablate.sweep import plan\n")
+    assert {"ablate", "ablate.tracking", "os", "os.path", "ablate.sweep"} <= imports(f)
 
 
 def test_world_does_not_import_raster():

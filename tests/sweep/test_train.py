@@ -13,12 +13,21 @@ from ablate.sweep.table import collect
 from helpers.train import TINY, children, store, train
 
 
-@pytest.mark.parametrize("name", ["smoke", "ablation", "paper", "recipe"])
-def test_every_experiment_composes(name):
-    cfg = load([f"experiment={name}"])
-    assert cfg.trainer.steps >= 1
+@pytest.mark.parametrize("name", ["smoke", "ablation", "paper", "recipe", "shapes", "variance"])
+def test_every_experiment_composes_and_changes_what_it_says(name):
+    """Each preset composes, is a sweep, and is not the plain default: what it says it changes, it changes."""
+    from omegaconf import OmegaConf
+
+    from ablate.config import CONF_DIR
+
+    cfg, base = load([f"experiment={name}"]), load([])
+    assert cfg != base, name
+    header = OmegaConf.load(CONF_DIR / "experiment" / f"{name}.yaml")
+    assert OmegaConf.select(header, "hydra.mode", default=None) == "MULTIRUN" or "ablation" in str(header.get("defaults"))
     if name == "paper":
         assert cfg.raster.size_px == 400 and cfg.model.feature_net.out_channels == 128
+    if name in ("ablation", "variance"):
+        assert cfg.trainer.steps == 1000 and cfg.closed_loop.enabled
 
 
 BAD = [

@@ -89,11 +89,14 @@ def test_removing_pedestrians_clears_the_crosswalk(world):
 
 
 def test_counterfactual_leaves_the_original_untouched(world):
+    import copy
+
     sc = generate(5, world, "traffic_light")
-    before = sc.sim.tracks.copy(), len(sc.spec.agents), dict(sc.map.lights)
-    sc.counterfactual(remove=["vehicles", "pedestrians"], light="green")
-    assert np.array_equal(sc.sim.tracks, before[0]) and len(sc.spec.agents) == before[1]
-    assert sc.map.lights == before[2]
+    before = copy.deepcopy((sc.sim.tracks, sc.spec.agents, sc.map.lights))  # deep: an in-place change shows
+    cf = sc.counterfactual(remove=["vehicles", "pedestrians"], light="green")
+    assert np.array_equal(sc.sim.tracks, before[0])
+    assert repr(sc.spec.agents) == repr(before[1]) and repr(sc.map.lights) == repr(before[2])
+    assert repr(cf.map.lights) != repr(before[2]) or len(cf.spec.agents) < len(before[1])  # the copy did change
 
 
 def test_counterfactual_bad_requests(world):
