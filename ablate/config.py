@@ -18,9 +18,9 @@ from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBase
 from ablate.data.cache import DataConfig
 from ablate.drive.config import ClosedLoopConfig
 from ablate.interpret.config import InterpretConfig
-from ablate.recipe import LossWeights, OptimConfig, TrainerConfig
 from ablate.models.config import ModelConfig
 from ablate.raster import RasterConfig
+from ablate.recipe import LossWeights, OptimConfig, TrainerConfig
 from ablate.tracking import TrackingConfig
 from ablate.world import WorldConfig
 

@@ -9,10 +9,10 @@ import numpy as np
 import torch
 
 from ablate import losses, metrics
-from ablate.recipe import LossWeights
 from ablate.models import decode
 from ablate.models.driver import Driver, DriverOutput
 from ablate.raster.channels import target_names
+from ablate.recipe import LossWeights
 from ablate.world import KINDS
 from ablate.world.scenarios import EGO_LENGTH_M, EGO_WIDTH_M
 
@@ -139,7 +139,7 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
     for prefix, m in subsets.items():
         if not m.any():
             continue
-        key = (lambda x: f"{x}.{prefix[:-1]}") if prefix.endswith(".") else (lambda x: f"{prefix}{x}")
+        key = (lambda x, p=prefix: f"{x}.{p[:-1]}") if prefix.endswith(".") else (lambda x, p=prefix: f"{p}{x}")
         a, c = _finite_mean(cat["ade"][m]), _finite_mean(cat["cv_ade"][m])
         out_metrics.update({key("ade"): a, key("cv_ade"): c, key("ade_ratio"): a / c if c > RATIO_FLOOR_M else float("nan")})
         if prefix in ("decision_", "rest_"):  # the decoder's error decomposed on each: where the loss to CV comes from

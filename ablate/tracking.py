@@ -20,9 +20,10 @@ import time
 import traceback
 import urllib.error
 import urllib.request
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar, Iterator
+from typing import Any, ClassVar
 
 from ablate.fs import ensure_writable, locked
 
@@ -133,7 +134,7 @@ def open_store(cfg: TrackingConfig) -> Store:
             if uri.startswith("sqlite:"):  # under the lock: a store being created by another process is whole here
                 _check_not_emptied(Path(uri.split(":///", 1)[-1]))
             client = MlflowClient(tracking_uri=uri)
-            client._tracking_client.store  # the store (and its migrations) is built here, under the lock
+            _ = client._tracking_client.store  # the store (and its migrations) is built here, under the lock
             exp = client.get_experiment_by_name(cfg.experiment)
             if exp is not None:
                 exp_id = exp.experiment_id
@@ -329,7 +330,7 @@ class RunTracker:
         except (MlflowException, RequestException) as err:
             raise TrackingError(f"the tracking store {self.store.uri} stopped taking run {self.run_id}'s data "
                                 f"({_first_line(err)[:300]}); "
-                                "bring it back and run the same command again: the job resumes from its snapshot")
+                                "bring it back and run the same command again: the job resumes from its snapshot") from None
 
 
 def prior_run(store: Store, run_id: str, stale_after_s: float):

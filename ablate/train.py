@@ -20,9 +20,9 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
+import ablate.sweep.launchers  # the ablate_jobs resolver of hydra/launcher=local, its warnings filter, the job count
 from ablate.config import CONF_DIR, ConfigError, container, load, to_object
 from ablate.preflight import expand, preflight
-import ablate.sweep.launchers  # the ablate_jobs resolver of hydra/launcher=local, its warnings filter, the job count
 from ablate.sweep.identity import PARENT_ENV, config_hash, config_key, flatten, git_commit
 from ablate.sweep.plan import Plan, Resume, Reuse, Skip, Train, plan_job
 from ablate.sweep.samples import SAMPLES_FILE, write_samples

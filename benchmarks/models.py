@@ -355,11 +355,11 @@ def main() -> None:
         for v in args.variants.split(","):
             flops = flops_per_sample(v, args.size, args.batch)
 
-            def rate(threads: int, channels_last: bool = False, over: tuple[str, ...] = ()) -> float:
+            def rate(threads: int, channels_last: bool = False, over: tuple[str, ...] = (), v: str = v) -> float:
                 return result(child(v, args.size, args.batch, args.steps, threads, False, tmp, channels_last,
                                     over))["samples_per_s"]
 
-            def packed(channels_last: bool) -> float:
+            def packed(channels_last: bool, v: str = v) -> float:
                 return sum(result(p)["samples_per_s"] for p in [
                     child(v, args.size, args.batch, args.steps, 1, False, tmp, channels_last) for _ in range(jobs)])
 

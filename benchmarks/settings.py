@@ -50,7 +50,6 @@ def switch(setting: str, on: bool) -> None:
 
 def measure(setting: str, variant: str, rounds: int, steps: int, batch: int) -> dict[str, float]:
     import torch
-
     from models import batches, build, step
 
     torch.set_num_threads(1)

@@ -8,9 +8,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from helpers.train import TINY
-
 from ablate.tracking import TrackingConfig, open_store  # noqa: E402
+from helpers.train import TINY
 
 pytestmark = pytest.mark.slow
 COMMON = [*TINY, "variant=B", "trainer.steps=4", "trainer.eval_every=4", "trainer.batch_size=4", "trainer.threads=1",

@@ -6,15 +6,15 @@ from pathlib import Path
 import pytest
 import torch
 
+from ablate.checkpoint import load_checkpoint, save_checkpoint
+from ablate.config import model_config
 from ablate.data import SplitConfig, build
 from ablate.data.dataset import DrivingDataset
-from ablate.checkpoint import load_checkpoint, save_checkpoint
 from ablate.engine import Diverged, MemoryTracker, NonFiniteLoss, fit, seed_everything, train_step
 from ablate.evaluation import evaluate
-from ablate.recipe import LossWeights, OptimConfig, TrainerConfig
-from ablate.config import model_config
 from ablate.models import build_model
 from ablate.raster import RasterConfig
+from ablate.recipe import LossWeights, OptimConfig, TrainerConfig
 from ablate.world import WorldConfig
 
 SMALL = ("model/feature_net=debug", "model.agent_hidden=16", "model.attention_hidden=16", "model.z_dim=16")

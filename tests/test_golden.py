@@ -16,8 +16,8 @@ from ablate.config import load
 from ablate.data import SplitConfig, build
 from ablate.data.dataset import DrivingDataset
 from ablate.engine import MemoryTracker, fit, seed_everything
-from ablate.recipe import LossWeights, OptimConfig, TrainerConfig
 from ablate.models import build_model
+from ablate.recipe import LossWeights, OptimConfig, TrainerConfig
 
 GOLDEN = Path(__file__).parent / "golden" / "debug_F_losses.json"
 STEPS = 8

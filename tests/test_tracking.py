@@ -5,8 +5,16 @@ import sys
 
 import pytest
 
-from ablate.tracking import (TrackingConfig, TrackingError, end_run, finished_run, job_run, open_store, resolve_uri,
-                             start_parent)
+from ablate.tracking import (
+    TrackingConfig,
+    TrackingError,
+    end_run,
+    finished_run,
+    job_run,
+    open_store,
+    resolve_uri,
+    start_parent,
+)
 
 
 @pytest.fixture
@@ -59,7 +67,7 @@ def test_a_failing_job_ends_failed_with_its_traceback(store, tmp_path):
     with pytest.raises(ZeroDivisionError):
         with job_run(store, "bad", {"ablate.config_hash": "bad"}) as run:
             run.log_metrics({"train/loss": 1.0}, 1)
-            1 / 0
+            _ = 1 / 0
     with job_run(store, "good", {"ablate.config_hash": "good"}) as run:  # no stale active run leaks in
         run.log_metrics({"train/loss": 2.0}, 1)
     runs = {r.info.run_name: r for r in store.client.search_runs([store.experiment_id])}

@@ -35,7 +35,7 @@ class Policy(Protocol):
 
     name: str
 
-    def plan(self, drives: list["Drive"]) -> list[np.ndarray | None]: ...
+    def plan(self, drives: list[Drive]) -> list[np.ndarray | None]: ...
 
 
 @dataclass

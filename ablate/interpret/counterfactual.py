@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ablate.interpret import maps
-from ablate.interpret.artifacts import Painter, write_json, cell_scores, forward
+from ablate.interpret.artifacts import Painter, cell_scores, forward, write_json
 from ablate.interpret.scenes import Group
 from ablate.models.driver import Driver
 

@@ -91,16 +91,16 @@ class Path:
         d = np.sign(cross) * np.sqrt(dist2[rows, k])
         return s, d
 
-    def slice(self, s0: float, s1: float) -> "Path":
+    def slice(self, s0: float, s1: float) -> Path:
         s = np.concatenate([[s0], self.s[(self.s > s0) & (self.s < s1)], [s1]])
         x, y, _ = self.pose(s)
         return Path(np.stack([x, y], 1))
 
-    def offset(self, d: float) -> "Path":
+    def offset(self, d: float) -> Path:
         x, y, _ = self.pose(self.s, d)
         return Path(np.stack([x, y], 1))
 
-    def reversed(self) -> "Path":
+    def reversed(self) -> Path:
         """The same path driven the other way (uniform samples stay uniform: no resampling)."""
         out = Path.__new__(Path)
         out.xy, out.s = self.xy[::-1].copy(), self.s[-1] - self.s[::-1]

@@ -3,7 +3,7 @@ lines, because the builders share one placement state (`Builder`: the map, the l
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

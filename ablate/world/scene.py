@@ -56,7 +56,7 @@ class Scene:
         """Indices that have a full past and a full future: the samples of an episode."""
         return range(self.sim.now, len(self.sim.times) - self.cfg.future_steps)
 
-    def at(self, index: int) -> "Scene":
+    def at(self, index: int) -> Scene:
         if index not in self.frames:
             raise ValueError(f"frame {index} has no full past and future; valid: {self.frames.start}..{self.frames.stop - 1}")
         return Scene(self.spec, self.cfg, self.sim, index, self.duration_s)
@@ -132,7 +132,7 @@ class Scene:
 
     # ---- counterfactuals ---------------------------------------------------------------
     def counterfactual(self, remove: list[int | str] | tuple = (), light: str | None = None,
-                       keep_past: bool = True) -> "Scene":
+                       keep_past: bool = True) -> Scene:
         """The same scene re-simulated without some objects ('vehicles', 'parked', 'pedestrians' or ids)
         and/or with the ego's lights held 'green' or 'red'. The expert re-plans; the causes follow.
 

@@ -288,7 +288,7 @@ class Sim:
         vi.v = v_new
         return dist
 
-    def run(self, past: "Sim | None" = None) -> SimResult:
+    def run(self, past: Sim | None = None) -> SimResult:
         """Simulate every step. With `past` (a fresh Sim of the original spec), the steps up to t = 0 copy
         that run's state for every agent both share: a counterfactual keeps the history as it happened and
         differs from t = 0 on, when the expert re-plans."""
@@ -329,7 +329,7 @@ class Sim:
             self.lateral.psi += self.spec.perturb[1]
         return self._poses(t), self.ego.s
 
-    def _move(self, t: float, poses: np.ndarray, ego: "EgoControl | None" = None) -> list[tuple[str, int]]:
+    def _move(self, t: float, poses: np.ndarray, ego: EgoControl | None = None) -> list[tuple[str, int]]:
         """Everyone decides on `poses` and moves one step; -> what bound the expert's decision for the ego.
         `ego`, where given, drives the ego instead of the expert (closed loop): the expert still decides, so the
         world knows what would bind it, but the ego moves by the control's acceleration and curvature."""
@@ -351,7 +351,7 @@ class Sim:
                 self.vehicles[i].s += dist
         return bound
 
-    def _copy_state(self, src: "Sim") -> None:
+    def _copy_state(self, src: Sim) -> None:
         """Take over `src`'s dynamic state for the agents both have (matched by id)."""
         index = {a.id: k for k, a in enumerate(src.agents)}
         for k, vi in self.vehicles.items():

@@ -68,7 +68,7 @@ class ScenarioSpec:
                 return a
         raise KeyError(agent_id)
 
-    def without(self, remove: list[int | str]) -> "ScenarioSpec":
+    def without(self, remove: list[int | str]) -> ScenarioSpec:
         drop_types = {"vehicles": {"vehicle", "parked"}, "parked": {"parked"}, "pedestrians": {"pedestrian"}}
         ids = {r for r in remove if isinstance(r, (int, np.integer))}
         types: set[str] = set()
@@ -83,7 +83,7 @@ class ScenarioSpec:
         agents = [a for a in self.agents if a.id not in ids and a.type not in types]
         return replace(self, agents=agents)
 
-    def with_light(self, state: str, ego_lanes: set[int]) -> "ScenarioSpec":
+    def with_light(self, state: str, ego_lanes: set[int]) -> ScenarioSpec:
         """Every light on the ego's route held at `state`; the conflicting lights held red."""
         if state not in ("green", "red"):
             raise ValueError(f"light must be 'green' or 'red', got {state!r}")

@@ -6,18 +6,15 @@ import multiprocessing as mp
 import os
 import signal
 import subprocess
-
 import threading
 import time
 from pathlib import Path
 
 import pytest
 
-from ablate.data import SplitConfig, build
-from ablate.data import cache
+from ablate.data import SplitConfig, build, cache
 from ablate.raster import RasterConfig
 from ablate.world import WorldConfig
-
 from helpers.process import Running
 from helpers.train import TINY
 

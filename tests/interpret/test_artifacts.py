@@ -70,7 +70,7 @@ def test_the_panel_is_the_same_scenes_for_every_variant_and_covers_every_kind(ru
 
 
 def test_counterfactual_scores_are_logged_and_bounded(runs):
-    for v, (folder, scores) in _variants(runs).items():
+    for folder, scores in _variants(runs).values():
         assert 1 <= scores["test.cf_pairs"] <= CFG.counterfactuals
         assert 0.0 <= scores["test.cf_jsd"] <= 1.0
         assert math.isfinite(scores["test.cf_traj_change_m"]) and scores["test.cf_expert_change_m"] >= 0

@@ -5,16 +5,15 @@ import math
 import pytest
 import torch
 
-from ablate.losses import targets, total
-from ablate.recipe import LossWeights
 from ablate.config import VARIANTS, model_config
+from ablate.losses import targets, total
 from ablate.models import ModelConfig, build_model
 from ablate.models.bottleneck import POOLING
 from ablate.models.build import check_compatible
 from ablate.nn import ATTENTION, fourier_basis, spatial_softmax
 from ablate.raster import RasterConfig
+from ablate.recipe import LossWeights
 from ablate.world import WorldConfig
-
 from helpers.models import DEBUG_D, SMALL, fake_batch  # noqa: E402
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ablate.raster import CHANNELS, TARGETS, RasterConfig, Renderer, channel_indices, ego_matrix, render
-from ablate.world import generate, episode
+from ablate.world import episode, generate
 
 
 def test_channel_names_and_groups():

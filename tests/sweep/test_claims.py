@@ -7,8 +7,16 @@ import numpy as np
 import pytest
 
 from ablate.sweep import claims as claims_mod
-from ablate.sweep.claims import (Claim, ClaimsConfig, Sesoi, evaluate_claims, load_config, paired_effects, power,
-                                 seeds_needed)
+from ablate.sweep.claims import (
+    Claim,
+    ClaimsConfig,
+    Sesoi,
+    evaluate_claims,
+    load_config,
+    paired_effects,
+    power,
+    seeds_needed,
+)
 from ablate.sweep.decide import plan_round
 from ablate.sweep.report import CLAIMS
 from ablate.world import KINDS

@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 from ablate.sweep.bundle import export, load, save
+from ablate.sweep.claims import markdown
 from ablate.sweep.decide import StudyError, parse
 from ablate.sweep.report import claims
-from ablate.sweep.claims import markdown
 from ablate.tracking import TrackingConfig, open_store, sweeps
 from helpers.process import Running
 from helpers.train import TINY

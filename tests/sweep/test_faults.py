@@ -17,7 +17,6 @@ import helpers.train
 from helpers.process import Running, run
 from helpers.train import store
 
-
 pytestmark = pytest.mark.slow
 
 TINY = [*helpers.train.TINY, "interpret.counterfactuals=2", "interpret.episodes=1"]
@@ -112,8 +111,8 @@ def file_size_limit():
 
 
 def test_a_full_disk_while_writing_a_checkpoint_keeps_the_previous_one(tmp_path, file_size_limit):
-    from ablate.config import model_config
     from ablate.checkpoint import load_checkpoint, save_checkpoint
+    from ablate.config import model_config
     from ablate.models import build_model
     from ablate.raster import RasterConfig
     from ablate.world import WorldConfig

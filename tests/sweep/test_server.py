@@ -6,11 +6,10 @@ import sys
 
 import pytest
 
-from helpers.services import ROOT, MlflowServer
-from helpers.train import TINY, train
-
 from ablate.sweep.table import collect  # noqa: E402
 from ablate.tracking import TrackingConfig, open_store  # noqa: E402
+from helpers.services import ROOT, MlflowServer
+from helpers.train import TINY, train
 
 pytestmark = [pytest.mark.slow, pytest.mark.services]
 

@@ -10,10 +10,9 @@ from pathlib import Path
 
 import pytest
 
+from ablate.tracking import TrackingConfig, open_store  # noqa: E402
 from helpers.services import START_HINT
 from helpers.train import TINY, children, train
-
-from ablate.tracking import TrackingConfig, open_store  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.services]
 

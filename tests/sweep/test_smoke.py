@@ -10,7 +10,6 @@ import pytest
 from PIL import Image
 
 from ablate.config import VARIANTS
-
 from helpers.browser import Browser
 from helpers.train import children, train
 

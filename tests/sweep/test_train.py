@@ -9,7 +9,6 @@ import pytest
 
 from ablate.config import load
 from ablate.sweep.table import collect
-
 from helpers.train import TINY, children, store, train
 
 
