@@ -143,7 +143,10 @@ def open_store(cfg: TrackingConfig) -> Store:
     except TrackingError:
         raise
     except Exception as err:  # MLflow raises many kinds; the message is what the user needs
-        raise TrackingError(f"cannot open the tracking store {uri}: {_first_line(err)}") from None
+        if "error code 401" in str(err):
+            raise TrackingError(f"the tracking server {uri} refused the credentials (MLFLOW_TRACKING_USERNAME, "
+                                "MLFLOW_TRACKING_PASSWORD): set them to a user of that server") from None
+        raise TrackingError(f"cannot open the tracking store {uri}: {first_line(err)}") from None
     return Store(client, uri, exp_id)
 
 
@@ -158,7 +161,7 @@ def artifact_root(cfg: TrackingConfig, uri: str) -> str | None:
     return (Path(cfg.root).expanduser().absolute() / "artifacts").as_uri()
 
 
-def _first_line(err: BaseException) -> str:
+def first_line(err: BaseException) -> str:
     """MLflow's errors span many lines (a request, a traceback of the server's): the first says what failed."""
     text = str(err).strip()
     return text.splitlines()[0] if text else err.__class__.__name__
@@ -329,7 +332,7 @@ class RunTracker:
             call(*args, **kwargs)
         except (MlflowException, RequestException) as err:
             raise TrackingError(f"the tracking store {self.store.uri} stopped taking run {self.run_id}'s data "
-                                f"({_first_line(err)[:300]}); "
+                                f"({first_line(err)[:300]}); "
                                 "bring it back and run the same command again: the job resumes from its snapshot") from None
 
 

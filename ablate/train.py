@@ -23,6 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 import ablate.sweep.launchers  # the ablate_jobs resolver of hydra/launcher=local, its warnings filter, the job count
 from ablate.config import CONF_DIR, ConfigError, container, load, to_object
 from ablate.preflight import expand, preflight
+from ablate.sweep.callbacks import JOB_STATUS
 from ablate.sweep.identity import PARENT_ENV, config_hash, config_key, flatten, git_commit
 from ablate.sweep.plan import Plan, Resume, Reuse, Skip, Train, plan_job
 from ablate.sweep.samples import SAMPLES_FILE, write_samples
@@ -206,14 +207,25 @@ def _interpret(run, model, app, test_ds, out: Path, maps: dict, at: int) -> dict
     return scores
 
 
+def _mark(path: Path, status: str) -> None:
+    """The job's own word on how it ended, in its folder: the sweep counts the jobs that did not say `finished`
+    (a store that refused every write leaves no FAILED run to count)."""
+    with contextlib.suppress(OSError):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(status[:2000] + "\n")
+
+
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
 def _app(cfg: DictConfig) -> None:
     from ablate.engine import NonFiniteLoss
     from ablate.tracking import TrackingError
 
+    status = Path(HydraConfig.get().runtime.output_dir) / JOB_STATUS
     try:
         run_job(cfg)
+        _mark(status, "finished")
     except (ConfigError, TrackingError, NonFiniteLoss, OSError, ValueError) as err:
+        _mark(status, f"failed: {err}")
         if HydraConfig.get().mode == RunMode.MULTIRUN:
             # the run is FAILED with its traceback; the sweep goes on and its report lists the failure
             log.error("job %s failed: %s", HydraConfig.get().job.num, err)
@@ -221,6 +233,7 @@ def _app(cfg: DictConfig) -> None:
         print(f"ablate-train: error: {err}", file=sys.stderr)
         sys.exit(2)
     except Exception as err:
+        _mark(status, f"failed: {err.__class__.__name__}: {err}")
         if HydraConfig.get().mode == RunMode.MULTIRUN:
             log.exception("job %s failed: %s", HydraConfig.get().job.num, err)
             return

@@ -17,6 +17,8 @@ from ablate.sweep.identity import PARENT_ENV, git_commit
 log = logging.getLogger("ablate.sweep")
 REPORTED: set[str] = set()  # the sweeps whose report this process wrote (on_multirun_end, or ablate-train's exit)
 UNFINISHED: dict[str, int] = {}  # of those, the sweeps with jobs that did not finish: parent -> how many
+SWEEP_DIRS: dict[str, Path] = {}  # parent -> the sweep's folder (its jobs' folders, each with its JOB_STATUS)
+JOB_STATUS = "job_status"  # written by each job in its folder: "finished", or "failed: <why>"
 
 
 def _tracking(config: DictConfig):
@@ -39,12 +41,21 @@ class SweepCallback(Callback):
         sweep_dir = Path(config.hydra.sweep.dir)
         overrides = " ".join(config.hydra.overrides.task)
         name = f"{config.hydra.runtime.choices.get('experiment') or 'sweep'} {time.strftime('%Y-%m-%d %H:%M')}"
-        parent = tracking.start_parent(store, name, {"ablate.sweep_dir": str(sweep_dir.absolute()),
-                                                                "ablate.overrides": overrides[:5000],
-                                                                "ablate.git_commit": git_commit()})
+        try:
+            parent = tracking.start_parent(store, name, {"ablate.sweep_dir": str(sweep_dir.absolute()),
+                                                         "ablate.overrides": overrides[:5000],
+                                                         "ablate.git_commit": git_commit()})
+        except Exception as err:  # no parent run, no job could log either: stop before any job starts
+            import sys
+
+            print(f"ablate-train: error: the tracking store {store.uri} refused to create the sweep's run "
+                  f"({tracking.first_line(err)[:300]}); a user that may only read cannot run a sweep: ask for EDIT "
+                  "on the experiment or use another tracking.uri", file=sys.stderr)
+            sys.exit(2)  # not an Exception: Hydra passes it on instead of turning it into a warning
         os.environ[PARENT_ENV] = parent  # inherited by the jobs, in this process or the launcher's workers
         sweep_dir.mkdir(parents=True, exist_ok=True)
         (sweep_dir / "parent_run_id").write_text(parent + "\n")
+        SWEEP_DIRS[parent] = sweep_dir
         log.info("sweep parent run %s in %s", parent, store.uri)
         from ablate.sweep.launchers import attach_ray
 
@@ -75,9 +86,25 @@ def finish_sweep(cfg, parent: str) -> None:
     if parent in REPORTED:
         return
     REPORTED.add(parent)
+    unfinished = unfinished_jobs(SWEEP_DIRS.get(parent))
+    if unfinished:  # counted before the store is asked: a store that refuses writes has no FAILED run to show
+        UNFINISHED[parent] = len(unfinished)
     store = tracking.open_store(cfg)
     rep = write_report(store, parent, Path(cfg.root) / "reports")
     print(rep.markdown)
-    if rep.failed:
-        UNFINISHED[parent] = len(rep.failed)
-    tracking.end_run(store, parent, "FAILED" if rep.failed else "FINISHED")
+    if rep.failed or unfinished:
+        UNFINISHED[parent] = max(len(rep.failed), len(unfinished))
+    tracking.end_run(store, parent, "FAILED" if UNFINISHED.get(parent) else "FINISHED")
+
+
+def unfinished_jobs(sweep_dir: Path | None) -> list[str]:
+    """The sweep's job folders whose job did not end `finished` (failed, or never got to say: killed, or a store
+    that refused it)."""
+    if sweep_dir is None or not sweep_dir.is_dir():
+        return []
+    out = []
+    for job in sorted(p for p in sweep_dir.iterdir() if (p / ".hydra").is_dir()):
+        status = (job / JOB_STATUS).read_text().strip() if (job / JOB_STATUS).exists() else "no status"
+        if status != "finished":
+            out.append(f"{job.name}: {status[:300]}")
+    return out

@@ -54,8 +54,11 @@ def drop_database(name: str) -> None:
 class MlflowServer:
     """scripts/mlflow-server.sh on a free port, over a fresh PostgreSQL database."""
 
-    def __init__(self, tmp: Path) -> None:
-        self.db, self.tmp = postgres_database(), tmp
+    def __init__(self, tmp: Path, admin_password: str | None = None, sqlite: bool = False) -> None:
+        """admin_password: the basic-auth server (`mlflow-server.sh --auth`), its users in a sqlite file in tmp.
+        sqlite: the runs in a sqlite file too (no PostgreSQL needed)."""
+        self.admin_password, self.sqlite = admin_password, sqlite
+        self.db, self.tmp = (None if sqlite else postgres_database()), tmp
         self.port = free_port()
         self.uri = f"http://127.0.0.1:{self.port}"
         self.log = open(tmp / "server.log", "w")
@@ -63,12 +66,17 @@ class MlflowServer:
         print(f"\nMLflow server on PostgreSQL up in {self.start_s:.1f} s")
 
     def _start(self) -> float:
+        db = (f"sqlite:///{self.tmp / 'mlflow.db'}" if self.sqlite
+              else f"postgresql+psycopg2://ablate:ablate@127.0.0.1:5432/{self.db}")
         env = {**os.environ, "BIN": str(Path(os.sys.executable).parent), "ABLATE_SERVER_PORT": str(self.port),
-               "ABLATE_DB_URI": f"postgresql+psycopg2://ablate:ablate@127.0.0.1:5432/{self.db}",
-               "ABLATE_ARTIFACTS": str(self.tmp / "artifacts"), "ABLATE_SERVER_WORKERS": "1"}
+               "ABLATE_DB_URI": db, "ABLATE_ARTIFACTS": str(self.tmp / "artifacts"), "ABLATE_SERVER_WORKERS": "1"}
+        args = ["bash", str(ROOT / "scripts" / "mlflow-server.sh")]
+        if self.admin_password is not None:
+            env |= {"ABLATE_ADMIN_PASSWORD": self.admin_password, "ABLATE_AUTH_DB_URI": f"sqlite:///{self.tmp / 'auth.db'}",
+                    "ABLATE_AUTH_INI": str(self.tmp / "auth.ini"), "MLFLOW_FLASK_SERVER_SECRET_KEY": "test-secret"}
+            args.append("--auth")
         t0 = time.perf_counter()
-        self.proc = subprocess.Popen(["bash", str(ROOT / "scripts" / "mlflow-server.sh")], env=env, stdout=self.log,
-                                     stderr=subprocess.STDOUT, start_new_session=True)
+        self.proc = subprocess.Popen(args, env=env, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
         deadline = t0 + 120
         while time.perf_counter() < deadline:
             if self.proc.poll() is not None:
@@ -100,4 +108,5 @@ class MlflowServer:
         except subprocess.TimeoutExpired:
             os.killpg(self.proc.pid, 9)
         self.log.close()
-        drop_database(self.db)
+        if self.db is not None:
+            drop_database(self.db)

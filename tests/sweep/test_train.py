@@ -292,3 +292,17 @@ def test_a_single_run_that_crashes_ends_in_one_line_with_its_traceback_kept(tmp_
     s = store(tmp_path)
     (run,) = s.client.search_runs([s.experiment_id], "")
     assert run.info.status == "FAILED" and "traceback.txt" in {a.path for a in s.client.list_artifacts(run.info.run_id)}
+
+
+def test_the_sweep_counts_the_jobs_that_did_not_say_they_finished(tmp_path):
+    """Each job writes how it ended into its folder; a job that failed, or never got to say (killed, or refused by
+    the store before any run existed), counts as unfinished whatever the store shows."""
+    from ablate.sweep.callbacks import JOB_STATUS, unfinished_jobs
+
+    for name, status in (("0", "finished"), ("1", "failed: the store refused"), ("2", None)):
+        (tmp_path / name / ".hydra").mkdir(parents=True)
+        if status:
+            (tmp_path / name / JOB_STATUS).write_text(status + "\n")
+    (tmp_path / "not-a-job").mkdir()
+    assert unfinished_jobs(tmp_path) == ["1: failed: the store refused", "2: no status"]
+    assert unfinished_jobs(None) == [] and unfinished_jobs(tmp_path / "missing") == []
