@@ -43,11 +43,20 @@ class AppConfig:
     closed_loop: ClosedLoopConfig = field(default_factory=ClosedLoopConfig)
     seed: int = 0
     force: bool = False
+    # a run killed under other code (another ablate.code_digest): same_code refuses to resume it, any_code resumes it
+    # and records both commits
+    resume: str = "same_code"
+    # a FINISHED run of this config computed by other code: any_code reuses it (its own commit and digest stay on
+    # it, the report shows them), same_code trains anew
+    reuse: str = "any_code"
 
     def __post_init__(self) -> None:
         from ablate import ranges
 
         ranges.check(self)  # every number within the range its field declares
+        for key in ("resume", "reuse"):
+            if getattr(self, key) not in ("same_code", "any_code"):
+                raise ValueError(f"{key} must be same_code or any_code, got {getattr(self, key)!r}")
         self.raster.check_horizon(self.world.speed_limit_mps[1], self.world.horizon_s)
         if self.closed_loop.enabled and self.closed_loop.scenes > self.data.test.n:
             raise ValueError(f"closed_loop.scenes={self.closed_loop.scenes} exceeds the test split's {self.data.test.n} "

@@ -234,13 +234,30 @@ def reuse_run(store: Store, source_id: str, name: str, tags: dict[str, str], par
     return run.info.run_id
 
 
-def finished_run(store: Store, config_hash: str) -> str | None:
-    """The id of a FINISHED run with this config hash that was trained, not reused."""
+def finished_run(store: Store, config_hash: str, code: str | None = None):
+    """A FINISHED run with this config hash that was trained, not reused (a `plan.Finished`: one computed by the
+    code `code` first), or None."""
+    from ablate.sweep.plan import Finished
+
     runs = store.client.search_runs([store.experiment_id],
                                     filter_string=f"tags.`ablate.config_hash` = '{config_hash}' and attributes.status = 'FINISHED'",
                                     max_results=50)
     trained = [r for r in runs if "ablate.reused_run" not in r.data.tags]
-    return trained[0].info.run_id if trained else None
+    if not trained:
+        return None
+    found = [(r, run_code(r.data.tags)) for r in trained]
+    r, digest = next(((r, d) for r, d in found if d == code), found[0])
+    return Finished(r.info.run_id, digest, r.data.tags.get("ablate.git_commit", "unknown"))
+
+
+def run_code(tags: dict[str, str]) -> str | None:
+    """The digest of the code that computed a run: its tag, or for a run from before the tag, its clean commit's."""
+    from ablate.sweep.identity import code_digest
+
+    if tags.get("ablate.code_digest"):
+        return tags["ablate.code_digest"]
+    commit = tags.get("ablate.git_commit", "")
+    return code_digest(commit) if commit and "-dirty" not in commit and commit != "unknown" else None
 
 
 # how SQLite and PostgreSQL word a broken unique key
@@ -347,7 +364,7 @@ def prior_run(store: Store, run_id: str, stale_after_s: float):
     # a SLURM job runs once at a time: a run of this very job id is its previous, preempted incarnation
     requeued = bool(os.environ.get("SLURM_JOB_ID")) and r.data.tags.get("ablate.slurm_job_id") == os.environ["SLURM_JOB_ID"]
     return Prior(run_id, r.info.status, r.data.tags.get("ablate.config_hash"), r.data.tags.get("mlflow.parentRunId"),
-                 r.info.status == "RUNNING" and not requeued and _alive(r, stale_after_s))
+                 r.info.status == "RUNNING" and not requeued and _alive(r, stale_after_s), run_code(r.data.tags))
 
 
 @contextlib.contextmanager

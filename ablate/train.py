@@ -24,11 +24,12 @@ import ablate.sweep.launchers  # the ablate_jobs resolver of hydra/launcher=loca
 from ablate.config import CONF_DIR, ConfigError, container, load, to_object
 from ablate.preflight import expand, preflight
 from ablate.sweep.callbacks import JOB_STATUS
-from ablate.sweep.identity import PARENT_ENV, config_hash, config_key, flatten, git_commit
-from ablate.sweep.plan import Plan, Resume, Reuse, Skip, Train, plan_job
+from ablate.sweep.identity import PARENT_ENV, code_digest, config_hash, config_key, flatten, git_commit
+from ablate.sweep.plan import Plan, Refuse, Resume, Reuse, Skip, Train, plan_job
 from ablate.sweep.samples import SAMPLES_FILE, write_samples
 
 log = logging.getLogger("ablate.train")
+CODE = code_digest()  # the computing code of this process (ablate.sweep.identity.COMPUTING)
 COMPONENTS = ("variant", "model/attention", "model/bottleneck", "model/posenc", "model/perception", "model/feature_net",
               "raster", "world", "data", "trainer", "loss", "optim", "experiment", "recipe", "shape")
 
@@ -59,7 +60,7 @@ def _run_job(cfg: DictConfig, started: float) -> dict[str, float] | None:
     parent = _parent(hc) if hc.mode == RunMode.MULTIRUN else None
     tags = {"ablate.variant": choices.get("variant", "custom"), "ablate.seed": str(app.seed), "ablate.config_hash": chash,
             "ablate.config_key": config_key(resolved),
-            "ablate.git_commit": git_commit(), **{f"ablate.choice.{k}": v for k, v in choices.items()}}
+            "ablate.git_commit": git_commit(), "ablate.code_digest": CODE, **{f"ablate.choice.{k}": v for k, v in choices.items()}}
     name = f"{choices.get('variant', 'custom')}-seed{app.seed}"
     run_file = out_dir / "mlflow_run_id"  # a requeued or restarted job finds its run here and resumes it
     plan: Plan = Train()
@@ -69,20 +70,29 @@ def _run_job(cfg: DictConfig, started: float) -> dict[str, float] | None:
             _end_orphans(store, app.tracking.stale_after_s)
         prior_id = run_file.read_text().strip() if run_file.exists() else None
         prior = tracking.prior_run(store, prior_id, app.tracking.stale_after_s) if prior_id else None
-        plan = plan_job(chash, parent, app.force, prior, None if app.force else tracking.finished_run(store, chash))
+        finished = None if app.force else tracking.finished_run(store, chash, CODE)
+        plan = plan_job(chash, parent, app.force, prior, finished, CODE, app.resume == "any_code",
+                        app.reuse == "any_code")
     if app.trainer.world_size > 1:
         plan = share(plan)
     if rank > 0:
         return None if isinstance(plan, (Skip, Reuse)) else _train(app, out_dir, None, False, started)
     assert store is not None
+    if isinstance(plan, Refuse):
+        raise ConfigError(plan.why)
     if isinstance(plan, Skip):
         log.info("run %s of this job is FINISHED already", plan.run_id)
         return None
     if isinstance(plan, Reuse):
         log.info("skip %s seed %s: run %s with the same config (hash %s) is FINISHED; force=true retrains",
                  choices.get("variant"), app.seed, plan.run_id, chash)
-        if parent:  # this sweep's report still shows the job: a child that points at the run it reuses
-            tracking.reuse_run(store, plan.run_id, name, {**tags, "ablate.reused_run": plan.run_id}, parent)
+        if parent:  # this sweep's report still shows the job: a child that points at the run it reuses, with the
+            # commit and the code digest that computed it, not this job's
+            assert finished is not None
+            tracking.reuse_run(store, plan.run_id, name, {**tags, "ablate.reused_run": plan.run_id,
+                                                          "ablate.git_commit": finished.commit,
+                                                          "ablate.code_digest": finished.code or "unknown",
+                                                          "ablate.reused_by_commit": tags["ablate.git_commit"]}, parent)
         return None
     resume = plan.run_id if isinstance(plan, Resume) else None
     if isinstance(plan, Train) and plan.why:
@@ -90,6 +100,10 @@ def _run_job(cfg: DictConfig, started: float) -> dict[str, float] | None:
     with tracking.job_run(store, name, tags, parent, app.tracking.flush_every, resume=resume) as run:
         if resume:
             log.info("resuming run %s from %s", resume, out_dir)
+            if prior is not None and prior.code != CODE:  # resume=any_code: both versions are on the run
+                before = tracking.run_source(store, resume)["tags"]
+                run.set_tag("ablate.git_commit", f"{before.get('ablate.git_commit', 'unknown')}+{tags['ablate.git_commit']}")
+                run.set_tag("ablate.code_digest", f"{prior.code or 'unknown'}+{CODE}")
         else:
             out_dir.mkdir(parents=True, exist_ok=True)
             run_file.write_text(run.run_id + "\n")

@@ -24,6 +24,8 @@ defaults:
 
 seed: 0
 force: false  # retrain even if a FINISHED run with the same config exists
+resume: same_code  # a killed run is resumed only by the code that started it (any_code: by any, both recorded)
+reuse: any_code  # a FINISHED run of other code is reused, its commit and digest shown (same_code: train anew)
 
 hydra:
   run:

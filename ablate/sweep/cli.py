@@ -32,6 +32,8 @@ def main(argv: list[str] | None = None) -> int:
                     "(docs/results/study: a study's runs, per-sample metrics and looks) instead of a sweep in the store; "
                     "with --results, the store adds the panel overlays where it still has the runs; --variance takes "
                     "several")
+    ap.add_argument("--any-code", action="store_true", help="pair runs computed by different versions of the code "
+                    "(ablate.code_digest) in the claims; by default they are refused")
     ap.add_argument("--variance", metavar="PATH", help="write the variance-reduction study's table (`ablate-train "
                     "experiment=variance`, exported with --export-bundle) from --bundle to PATH")
     ap.add_argument("--export-bundle", metavar="FOLDER", help="write the sweep's results bundle (every run's identity, "
@@ -95,7 +97,7 @@ def _from_bundle(args) -> int:
             except TrackingError as err:
                 print(f"ablate-report: no store for the panels ({err})", file=sys.stderr)
             return write_results_bundle(b, Path(args.bundle[0]), Path(args.results), store)
-        rep = render(build(b.runs), b)
+        rep = render(build(b.runs), b, args.any_code)
     except (ValueError, FileNotFoundError) as err:
         print(f"ablate-report: error: {err}", file=sys.stderr)
         return 2

@@ -23,13 +23,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ablate.sweep.bundle import Bundle, export, load, save, study_note
-from ablate.sweep.claims import ClaimsConfig, Result, evaluate_claims, load_config, markdown
+from ablate.sweep.claims import ClaimsConfig, Result, load_config, markdown
 
 log = logging.getLogger("ablate.decide")
 ROOT = Path(__file__).resolve().parents[2]
 CLAIMS = ROOT / "conf" / "claims" / "paper.yaml"
 KEYS: dict[str, str | int | float] = {"max_seeds": 12, "budget_min": 150.0, "seeds_per_round": 3, "bundle": "docs/results/study", "results": "",
-        "root": "runs", "claims": str(CLAIMS)}
+        "root": "runs", "claims": str(CLAIMS), "any_code": "false"}
 
 
 class StudyError(RuntimeError):
@@ -46,6 +46,7 @@ class Settings:
     results: Path | None
     root: str
     claims: Path
+    any_code: bool = False  # pair runs computed by different versions of the code (a study across commits)
 
 
 def parse(argv: list[str]) -> Settings:
@@ -70,7 +71,7 @@ def parse(argv: list[str]) -> Settings:
                      float(own.get("budget_min", str(KEYS["budget_min"]))),
                      int(own.get("seeds_per_round", str(KEYS["seeds_per_round"]))), Path(own.get("bundle", str(KEYS["bundle"]))),
                      Path(own["results"]) if own.get("results") else None, own.get("root", "runs"),
-                     Path(own.get("claims", str(CLAIMS))))
+                     Path(own.get("claims", str(CLAIMS))), own.get("any_code", "false").lower() in ("true", "1", "yes"))
     except ValueError as err:
         raise StudyError(f"a study setting is not a number: {err}") from None
     if s.seeds_per_round < 1 or s.max_seeds < 2 or s.budget_min <= 0:
@@ -109,12 +110,16 @@ def look_of(b: Bundle) -> dict[str, list[int]]:
 
 
 def evaluate(b: Bundle, cfg: ClaimsConfig, max_seeds: int) -> list[Result] | None:
-    from ablate.world import KINDS
+    """The study's claims over its looks so far (the bundle's own claims file, looks and max_seeds)."""
+    from ablate.sweep.report import MixedCode, claims
 
-    runs = b.by_label()
-    if not b.looks or len(runs) < 2:
+    if not b.looks:
         return None
-    return evaluate_claims(runs, cfg, KINDS, b.looks, max_seeds, b.cpu_minutes())
+    try:
+        out = claims(b)
+    except MixedCode as err:
+        raise StudyError(str(err)) from None
+    return None if out is None else out[1]
 
 
 def _train(s: Settings, jobs: dict[str, list[int]]) -> int:
@@ -142,7 +147,7 @@ def run(s: Settings) -> int:
     if b.study and b.study.get("overrides") != s.overrides:
         raise StudyError(f"the bundle {s.bundle} belongs to the study `{' '.join(b.study['overrides'])}`; give the same "
                          "overrides to continue it, or another bundle=PATH for a new study")
-    b.study = {**b.study, **study}
+    b.study = {**b.study, **study, **({"any_code": True} if s.any_code else {})}
     store = tracking.open_store(tracking.TrackingConfig(root=s.root))
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     results = evaluate(b, cfg, s.max_seeds)

@@ -209,7 +209,8 @@ def write_html(store, rep: Report, parent_id: str, out: Path) -> Path:
         failed = "".join(f"<li>{html.escape(r['name'])} ({r['status']}): {html.escape(r['error'][:300])}</li>" for r in rep.failed)
         body = [
             f"<h1>ablate sweep {html.escape(parent.info.run_name or parent_id)}</h1>",
-            f"<p class='note'>parent run {parent_id}; {len(rep.runs)} runs; git {html.escape(parent.data.tags.get('ablate.git_commit', '?'))}; "
+            f"<p class='note'>parent run {parent_id}; {len(rep.runs)} runs; computed by "
+            f"{html.escape('; '.join(f'{v} {chr(44).join(cs)}' for v, cs in sorted(rep.commits().items())) or '?')}; "
             f"overrides: {html.escape(parent.data.tags.get('ablate.overrides', ''))}</p>",
             "<h2>Comparison (test split, mean ± std over seeds)</h2>", _table(rep),
             "<h2>Why a driver is wrong: decoders, speed, top-1 per step</h2>",

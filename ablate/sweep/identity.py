@@ -12,7 +12,11 @@ from typing import Any
 LOCATIONS = ("tracking.root", "tracking.uri", "data.root", "hydra.sweep.dir", "hydra.run.dir")  # where, not what
 # none of these changes what a run computes: where it writes (the data cache is keyed by what it holds), the rest of
 # the tracking settings, how many processes build the cache, and whether to retrain
-NOT_IDENTITY = (*LOCATIONS, "tracking", "data.workers", "force")
+NOT_IDENTITY = (*LOCATIONS, "tracking", "data.workers", "force", "resume", "reuse")
+# the code that decides what a run computes (the world, rasters, data, model, losses, metrics, training, evaluation,
+# interpretability, closed loop); not the orchestration or the reports, so that a docs or report change reuses runs
+COMPUTING = ("world", "raster", "data", "nn", "models", "interpret", "drive", "losses.py", "metrics.py", "engine.py",
+             "evaluation.py", "checkpoint.py", "recipe.py")
 PARENT_ENV = "ABLATE_PARENT_RUN_ID"
 
 
@@ -27,6 +31,31 @@ def config_hash(resolved: dict[str, Any]) -> str:
         if isinstance(node, dict):
             node.pop(last, None)
     return hashlib.sha256(json.dumps(identity, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def code_digest(commit: str | None = None) -> str:
+    """12 hex digits of the computing code (COMPUTING): of this checkout, or of a commit (from git; for runs from
+    before the digest was tagged). "unknown" where a commit's files cannot be read."""
+    root = Path(__file__).resolve().parents[2]
+    pkg = root / "ablate"
+    h = hashlib.sha256()
+    if commit is None:
+        files = sorted(p for name in COMPUTING for p in ([pkg / name] if name.endswith(".py") else (pkg / name).rglob("*.py")))
+        for p in files:
+            h.update(str(p.relative_to(pkg)).encode() + b"\0" + p.read_bytes())
+        return h.hexdigest()[:12]
+    try:
+        listing = subprocess.run(["git", "-C", str(root), "ls-tree", "-r", "--name-only", commit, "ablate"],
+                                 capture_output=True, text=True, timeout=10, check=True).stdout.split()
+        names = sorted(n for n in listing if n.endswith(".py") and any(
+            n.removeprefix("ablate/") == c or n.removeprefix("ablate/").startswith(c + "/") for c in COMPUTING))
+        for n in names:
+            blob = subprocess.run(["git", "-C", str(root), "show", f"{commit}:{n}"], capture_output=True, timeout=10,
+                                  check=True).stdout
+            h.update(n.removeprefix("ablate/").encode() + b"\0" + blob)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return h.hexdigest()[:12] if names else "unknown"
 
 
 def config_key(resolved: dict[str, Any]) -> str:

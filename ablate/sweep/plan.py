@@ -24,6 +24,7 @@ class Prior:
     config_hash: str | None
     parent: str | None
     owner_alive: bool  # a live process (here, or with a fresh heartbeat elsewhere) owns it
+    code: str | None = None  # the digest of the code that started it (ablate.code_digest; None: from before)
 
 
 @dataclass(frozen=True)
@@ -46,12 +47,28 @@ class Train:
     why: str = ""  # why an earlier run of this folder is not resumed, if there was one
 
 
-Plan = Resume | Skip | Reuse | Train
+@dataclass(frozen=True)
+class Refuse:
+    why: str  # resuming would mix two versions of the code in one run
 
 
-def plan_job(config_hash: str, parent: str | None, force: bool, prior: Prior | None, finished: str | None) -> Plan:
+Plan = Resume | Skip | Reuse | Train | Refuse
+
+
+@dataclass(frozen=True)
+class Finished:
+    """A FINISHED, trained run with the job's config hash, and the digest of the code that computed it."""
+
+    run_id: str
+    code: str | None = None
+    commit: str = "unknown"
+
+
+def plan_job(config_hash: str, parent: str | None, force: bool, prior: Prior | None, finished: Finished | None,
+             code: str = "", resume_any: bool = False, reuse_any: bool = True) -> Plan:
     """prior: the run the job folder names (None: none, or not in this store); finished: a FINISHED, trained run
-    with the same config hash anywhere in the experiment (None: none)."""
+    with the same config hash anywhere in the experiment (None: none); code: this code's digest. A run of other
+    code is resumed only with resume_any, reused only with reuse_any."""
     why = ""
     if prior is not None:
         if prior.config_hash != config_hash:
@@ -62,10 +79,17 @@ def plan_job(config_hash: str, parent: str | None, force: bool, prior: Prior | N
             return Skip(prior.run_id)
         elif prior.owner_alive:
             why = f"run {prior.run_id} in this job's folder is still trained by a live process"
+        elif prior.code != code and not resume_any:
+            return Refuse(f"run {prior.run_id} was started by other code (digest {prior.code or 'unknown'}, this is "
+                          f"{code}): resuming would mix the two in one run; resume=any_code continues it (both commits "
+                          "are recorded), force=true starts it over")
         else:
             return Resume(prior.run_id)
     if finished is not None and not force:
-        return Reuse(finished)
+        if finished.code == code or reuse_any:
+            return Reuse(finished.run_id)
+        why = why or (f"the FINISHED run {finished.run_id} of this config was computed by other code (digest "
+                      f"{finished.code or 'unknown'}); reuse=any_code would reuse it")
     return Train(why)
 
 

@@ -32,6 +32,11 @@ def markdown(rep: Report) -> str:
     text += "\n\nmean ± std over seeds (Δ against A); bold: the best per column; 95 % intervals in the CSV. "
     text += ("ADE / CV: against constant velocity on the same samples; decision: samples where the expert's plan "
              "departs from constant velocity by more than 1 m, rest: the others.")
+    commits = rep.commits()
+    if commits:
+        same = {c for cs in commits.values() for c in cs}
+        text += ("\n\ncomputed by commit " + ", ".join(sorted(same)) if len(same) == 1 else
+                 "\n\ncomputed by commits (per row): " + "; ".join(f"{v} {', '.join(cs)}" for v, cs in sorted(commits.items())))
     if rep.diagnostics:
         text += "\n\n" + diagnostics(rep)
     if rep.kinds:
@@ -112,27 +117,42 @@ def claims_file(bundle) -> Path:
     return CLAIMS.parents[2] / bundle.study["claims"] if bundle.study.get("claims") else CLAIMS
 
 
-def claims(bundle, config: Path | None = None):
+class MixedCode(ValueError):
+    """The runs a table's claims would pair were computed by different versions of the code."""
+
+
+def claims(bundle, config: Path | None = None, any_code: bool = False):
     """The claims' verdicts over a results bundle's finished runs (their per-sample test metrics; a study's looks,
     max_seeds and claims file where the bundle is a study's), or None when it has fewer than two configurations
-    with samples."""
+    with samples. Runs of different computing code (ablate.code_digest) are paired only with any_code (or a study's
+    any_code): else MixedCode."""
     from ablate.sweep.claims import evaluate_claims, load_config
     from ablate.world import KINDS
 
     runs = bundle.by_label()
     if len(runs) < 2:
         return None
+    used = [r for r in bundle.finished() if r["variant"] in runs]
+    codes = sorted({r.get("code", "unknown") for r in used})
+    if len(codes) > 1 and not (any_code or bundle.study.get("any_code")):
+        commits = sorted({r["commit"][:12] for r in used})
+        raise MixedCode(f"the runs were computed by {len(codes)} versions of the code (digests {', '.join(codes)}; "
+                        f"commits {', '.join(commits)}); the claims pair runs of one version: `ablate-report "
+                        "--any-code` (a study: any_code=true) pairs them anyway")
     cfg = load_config(config or claims_file(bundle))
     return cfg, evaluate_claims(runs, cfg, KINDS, bundle.looks or None, bundle.study.get("max_seeds"),
                                 bundle.cpu_minutes())
 
 
-def render(rep: Report, bundle) -> Report:
+def render(rep: Report, bundle, any_code: bool = False) -> Report:
     """The claims and the Markdown of a table model, from the bundle of its runs."""
     from ablate.sweep import claims as claims_md
     from ablate.sweep.bundle import study_note
 
-    verdicts = claims(bundle)
+    try:
+        verdicts = claims(bundle, any_code=any_code)
+    except MixedCode as err:
+        rep.claims, verdicts = f"Not computed: {err}.", None
     if verdicts is not None:
         rep.claims = claims_md.markdown(verdicts[1], verdicts[0], study_note(bundle))
     rep.markdown = markdown(rep)

@@ -107,6 +107,14 @@ class Report:
     def failed(self) -> list[dict]:
         return [r for r in self.runs if r["status"] != "FINISHED"]
 
+    def commits(self) -> dict[str, list[str]]:
+        """Row -> the commits that computed its finished runs (a reused run keeps the commit that computed it)."""
+        out: dict[str, set[str]] = {}
+        for r in self.runs:
+            if r["status"] == "FINISHED":
+                out.setdefault(r["variant"], set()).add(r.get("commit", "unknown")[:12])
+        return {k: sorted(v) for k, v in out.items()}
+
 
 def sweep_records(store, parent_id: str) -> list[dict]:
     """Every child run of a sweep as a plain record: name, variant, seed, status, ids, error, metrics, tags."""
@@ -130,7 +138,8 @@ def build(records: list[dict]) -> Report:
     info = []
     for r in sorted(records, key=lambda r: (r["variant"], str(r["seed"]))):
         v = r["variant"]
-        info.append({k: r[k] for k in ("name", "variant", "seed", "status", "run_id", "error", "source_id")})
+        info.append({**{k: r[k] for k in ("name", "variant", "seed", "status", "run_id", "error", "source_id")},
+                     "commit": r.get("commit") or r.get("tags", {}).get("ablate.git_commit", "unknown")})
         if r["status"] != "FINISHED":
             continue
         cells = rows.setdefault(v, {k: Cell([]) for k in METRICS})

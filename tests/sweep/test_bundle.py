@@ -71,3 +71,16 @@ def test_the_variance_table_has_a_row_per_lever_and_effect():
     rows = [ln for ln in text.splitlines()[2:]]
     assert [r.split(" | ")[0].strip("| ") for r in rows] == ["default", "default", "sequential_init", "sequential_init"]
     assert rows[0].split(" | ")[5] == "1.00"  # the default's SD against itself
+
+
+def test_runs_of_two_versions_of_the_code_are_shown_and_not_paired_unless_told():
+    b = synthetic(seeds=range(3))
+    for r in b.runs:
+        if r["variant"] == "B":
+            r["code"], r["commit"] = "newc0de", "feedbeef"
+        else:
+            r["code"] = "oldc0de"
+    rep = render(build(b.runs), b)
+    assert rep.claims.startswith("Not computed: the runs were computed by 2 versions of the code")
+    assert "computed by commits (per row): A abc; B feedbeef" in rep.markdown
+    assert render(build(b.runs), b, any_code=True).claims.startswith("| family |")

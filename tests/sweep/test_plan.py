@@ -7,26 +7,44 @@ import time
 
 import pytest
 
-from ablate.sweep.plan import Prior, Resume, Reuse, Skip, Train, me, owner_alive, plan_job
+from ablate.sweep.plan import Finished, Prior, Refuse, Resume, Reuse, Skip, Train, me, owner_alive, plan_job
 from ablate.tracking import TrackingConfig, end_orphans, job_run, open_store, prior_run, start_parent
 
 
-def prior(status="RUNNING", chash="h", parent="p", alive=False):
-    return Prior("r1", status, chash, parent, alive)
+CODE = "c0de"
+DONE = Finished("done", CODE)
+
+
+def prior(status="RUNNING", chash="h", parent="p", alive=False, code=CODE):
+    return Prior("r1", status, chash, parent, alive, code)
 
 
 @pytest.mark.parametrize("args, want", [
     (("h", "p", False, None, None), Train()),
-    (("h", "p", False, None, "done"), Reuse("done")),
-    (("h", "p", True, None, "done"), Train()),
-    (("h", "p", False, prior(), "done"), Resume("r1")),  # a requeued job resumes its own run
+    (("h", "p", False, None, DONE), Reuse("done")),
+    (("h", "p", True, None, DONE), Train()),
+    (("h", "p", False, prior(), DONE), Resume("r1")),  # a requeued job resumes its own run
     (("h", "p", True, prior(), None), Resume("r1")),  # force retrains a config, not a half-trained job
     (("h", "p", False, prior("FINISHED"), None), Skip("r1")),
     (("h", "p", False, prior("FAILED"), None), Resume("r1")),
     (("h", None, False, prior(parent=None), None), Resume("r1")),  # a single run in a fixed hydra.run.dir
 ])
 def test_the_plan(args, want):
-    assert plan_job(*args) == want
+    assert plan_job(*args, code=CODE) == want
+
+
+def test_code_that_changed_under_a_run_is_a_decision_not_an_accident():
+    """A killed run of other code is not resumed unless resume_any (then it is, and the job records both commits);
+    a FINISHED run of other code is reused unless reuse_any is off (then the job trains anew and says why)."""
+    other = prior(code="0ther")
+    plan = plan_job("h", "p", False, other, None, code=CODE)
+    assert isinstance(plan, Refuse) and "started by other code (digest 0ther, this is c0de)" in plan.why
+    assert plan_job("h", "p", False, other, None, code=CODE, resume_any=True) == Resume("r1")
+    assert isinstance(plan_job("h", "p", False, prior(code=None), None, code=CODE), Refuse)  # from before the digest
+    stale = Finished("old", "0ther")
+    assert plan_job("h", "p", False, None, stale, code=CODE) == Reuse("old")  # the default: reuse=any_code
+    plan = plan_job("h", "p", False, None, stale, code=CODE, reuse_any=False)
+    assert isinstance(plan, Train) and "computed by other code (digest 0ther)" in plan.why
 
 
 @pytest.mark.parametrize("p, why", [
@@ -36,9 +54,9 @@ def test_the_plan(args, want):
     (prior("FINISHED", chash="other"), "has another config"),  # a finished run of another config is not this job's
 ])
 def test_a_run_that_is_not_this_jobs_is_never_resumed(p, why):
-    plan = plan_job("h", "p", False, p, None)
+    plan = plan_job("h", "p", False, p, None, code=CODE)
     assert isinstance(plan, Train) and why in plan.why
-    assert plan_job("h", "p", False, p, "done") == Reuse("done")
+    assert plan_job("h", "p", False, p, DONE, code=CODE) == Reuse("done")
 
 
 def test_owners_are_alive_while_their_process_is():

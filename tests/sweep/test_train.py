@@ -306,3 +306,34 @@ def test_the_sweep_counts_the_jobs_that_did_not_say_they_finished(tmp_path):
     (tmp_path / "not-a-job").mkdir()
     assert unfinished_jobs(tmp_path) == ["1: failed: the store refused", "2: no status"]
     assert unfinished_jobs(None) == [] and unfinished_jobs(tmp_path / "missing") == []
+
+
+@pytest.mark.slow
+def test_resuming_across_a_code_change_is_refused_or_recorded(tmp_path):
+    """A run killed under one version of the code is not resumed by another (one line, exit 2, the run untouched);
+    with resume=any_code it is, and the run names both commits and digests. (The other version is the run's digest
+    tag rewritten, as if an older checkout had started it.)"""
+    import signal
+    import time
+
+    from helpers.process import Running
+
+    args = [f"data.root={tmp_path}/cache", f"tracking.root={tmp_path}/runs", f"hydra.run.dir={tmp_path}/run", *TINY,
+            "trainer.steps=300", "trainer.snapshot_every=5"]
+    first = Running(tmp_path, args)
+    deadline = time.monotonic() + 180
+    while not (tmp_path / "run" / "snapshot.pt").exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    os.killpg(first.proc.pid, signal.SIGKILL)
+    first.finish()
+    s = store(tmp_path)
+    (run,) = s.client.search_runs([s.experiment_id], "")
+    s.client.set_tag(run.info.run_id, "ablate.code_digest", "0ldc0de")
+    res = train(tmp_path, *args[3:], f"hydra.run.dir={tmp_path}/run")
+    last = res.stderr.strip().splitlines()[-1]
+    assert res.returncode == 2 and "was started by other code (digest 0ldc0de" in last and "resume=any_code" in last
+    res = train(tmp_path, *args[3:], f"hydra.run.dir={tmp_path}/run", "resume=any_code")
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert len(s.client.search_runs([s.experiment_id], "")) == 1  # the same run, resumed
+    tags = s.client.get_run(run.info.run_id).data.tags
+    assert tags["ablate.code_digest"].startswith("0ldc0de+") and "+" in tags["ablate.git_commit"]
