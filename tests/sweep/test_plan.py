@@ -10,7 +10,6 @@ import pytest
 from ablate.sweep.plan import Finished, Prior, Refuse, Resume, Reuse, Skip, Train, me, owner_alive, plan_job
 from ablate.tracking import TrackingConfig, end_orphans, job_run, open_store, prior_run, start_parent
 
-
 CODE = "c0de"
 DONE = Finished("done", CODE)
 
