@@ -29,7 +29,10 @@ from ablate.sweep.plan import Plan, Refuse, Resume, Reuse, Skip, Train, plan_job
 from ablate.sweep.samples import SAMPLES_FILE, write_samples
 
 log = logging.getLogger("ablate.train")
-CODE = code_digest()  # the computing code of this process (ablate.sweep.identity.COMPUTING)
+# the code this process runs, as it was when it started: a launcher's worker runs job after job, and a checkout
+# that changes meanwhile does not change what the worker has loaded
+CODE = code_digest()  # the computing code (ablate.sweep.identity.COMPUTING)
+COMMIT = git_commit()
 COMPONENTS = ("variant", "model/attention", "model/bottleneck", "model/posenc", "model/perception", "model/feature_net",
               "raster", "world", "data", "trainer", "loss", "optim", "experiment", "recipe", "shape")
 
@@ -60,7 +63,7 @@ def _run_job(cfg: DictConfig, started: float) -> dict[str, float] | None:
     parent = _parent(hc) if hc.mode == RunMode.MULTIRUN else None
     tags = {"ablate.variant": choices.get("variant", "custom"), "ablate.seed": str(app.seed), "ablate.config_hash": chash,
             "ablate.config_key": config_key(resolved),
-            "ablate.git_commit": git_commit(), "ablate.code_digest": CODE, **{f"ablate.choice.{k}": v for k, v in choices.items()}}
+            "ablate.git_commit": COMMIT, "ablate.code_digest": CODE, **{f"ablate.choice.{k}": v for k, v in choices.items()}}
     name = f"{choices.get('variant', 'custom')}-seed{app.seed}"
     run_file = out_dir / "mlflow_run_id"  # a requeued or restarted job finds its run here and resumes it
     plan: Plan = Train()
