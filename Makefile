@@ -54,11 +54,11 @@ lint: env
 	$(BIN)/python scripts/import_cycles.py
 
 test: lint services
-	$(BIN)/python -m pytest -q --durations=15
+	$(BIN)/python -m pytest -q --durations=15 -m "slow or not slow"
 
 # The fast tier: no services, no slow tests (under two minutes on two cores).
 test-fast: lint
-	$(BIN)/python -m pytest -q -m "not slow and not services"
+	$(BIN)/python -m pytest -q
 
 bench: env
 	$(BIN)/python benchmarks/world_data.py

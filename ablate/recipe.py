@@ -77,7 +77,7 @@ class TrainerConfig:
 @dataclass
 class OptimConfig:
     """Adam with an exponentially decaying learning rate (the paper's training), or a cosine decay to zero at
-    trainer.steps (lever `cosine`; at the `ablation` budget it trained worse: README, Results)."""
+    trainer.steps (lever `cosine`; at the `ablation` budget it trained worse: docs/findings.md)."""
     RANGES: ClassVar[dict[str, str]] = {
         "lr": "(0, 10]", "lr_decay": "(0, 1]", "lr_decay_steps": ">= 1", "grad_clip": "> 0", "eps": "> 0",
         "warmup_steps": ">= 0"

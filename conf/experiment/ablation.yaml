@@ -3,7 +3,7 @@
 # at once), the longest variants first so that no core idles at the end: `ablate-train experiment=ablation`.
 # 1,000 steps of 16 samples in the channels_last layout (trainer=cpu), on the stride-8 CPU model (docs/shapes.md:
 # about 1.9x the samples/s of stride 4, which afforded 600 steps in 88.9 min). All 18 jobs, data build,
-# interpretability and closed loop included, took 71.3 min on two cores (README, docs/results.md).
+# interpretability and closed loop included, took 71.3 min on two cores at f459d57 (docs/findings.md).
 defaults:
   - override /data: default
   - override /trainer: cpu
