@@ -105,9 +105,16 @@ def one_line(err: BaseException) -> str:
         parent, _, leaf = key.rpartition(".")
         valid = _keys_at(parent)
         close = difflib.get_close_matches(leaf, valid, n=1)
-        hint = f"did you mean '{close[0]}'? " if close else ""
+        group = [] if parent else difflib.get_close_matches(key, groups(), n=1)  # varient=F: the group variant
+        hint = (f"did you mean the config group '{group[0]}' ({group[0]}=<option>)? " if group and not close
+                else f"did you mean '{close[0]}'? " if close else "")
         msg += f"; {hint}valid keys: {', '.join(valid)}" if valid else ""
     return msg
+
+
+def groups() -> list[str]:
+    """The config groups of conf/ (variant, model/attention, experiment, hydra/launcher, ...)."""
+    return sorted({str(p.parent.relative_to(CONF_DIR)) for p in CONF_DIR.rglob("*.yaml") if p.parent != CONF_DIR})
 
 
 def _group_file_problem(message: str) -> str | None:

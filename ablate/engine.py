@@ -22,6 +22,7 @@ from ablate.models.driver import Driver
 from ablate.recipe import LossWeights, OptimConfig, TrainerConfig
 
 log = logging.getLogger("ablate.engine")
+PROGRESS_S = 30.0  # a progress line (step, loss, samples/s, ETA) this often while training
 
 
 class Tracker(Protocol):
@@ -178,6 +179,7 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     train_s = wait_s = 0.0  # the training steps' wall time, and the part of it spent waiting for batches
     first_loss, above = None, 0
     step = first - 1  # stays so when a snapshot of the last step left nothing to train
+    said = time.perf_counter()
     for step in range(first, cfg.steps + 1):
         t0 = time.perf_counter()
         batch = shard(next(batches), rank, world)
@@ -194,6 +196,10 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
                            f"first value {first_loss:.3g} for {above} steps; lower optim.lr (now {optim.lr:g}) or "
                            "raise trainer.divergence")
         last = step == cfg.steps or bool(cfg.budget_s and train_s >= cfg.budget_s)  # the time budget spent
+        if rank == 0 and (time.perf_counter() - said >= PROGRESS_S or step == first):
+            said, rate = time.perf_counter(), (step - first + 1) / train_s if train_s else 0.0
+            log.info("step %d/%d: loss %.3f, %.1f samples/s, ETA %.1f min", step, cfg.steps, values["loss"],
+                     rate * cfg.batch_size, (cfg.steps - step) / rate / 60 if rate else float("nan"))
         if rank == 0:
             tracker.log_metrics({**{f"train/{k}": v for k, v in values.items()}, "train/lr": sched.get_last_lr()[0]}, step)
             if step % cfg.eval_every == 0 or last:

@@ -1,8 +1,15 @@
 """`ablate-train`: the Hydra app. One job = build the data, build the model, fit, log to MLflow.
 
-    ablate-train variant=F seed=1                 # one run, its own top-level MLflow run
-    ablate-train -m variant=A,B,C,D,E,F seed=0,1  # a sweep: one parent run, one child per job
-    ablate-train experiment=smoke                 # a named sweep (conf/experiment/)
+    ablate-train variant=F seed=1                              # one run
+    ablate-train -m variant=A,B,C,D,E,F seed=0,1,2             # a sweep: one parent run, one child per job
+    ablate-train -m variant=B model/attention=atrous,local     # any component is one override away
+    ablate-train experiment=ablation                           # A-F x 3 seeds at the CPU default (conf/experiment/)
+    ablate-train -m variant=A,B hydra/launcher=local trainer.threads=1   # cores // threads jobs at once
+    ablate-train variant=F trainer=smoke data=smoke raster=smoke model/feature_net=debug   # smoke size
+    ablate-decide experiment=ablation max_seeds=12 budget_min=150   # seeds in rounds until the claims are decided
+
+Config groups: variant, model/attention, model/bottleneck, model/posenc, model/perception, model/feature_net,
+world, raster, data, loss, optim, trainer, tracking, experiment, recipe, shape, hydra/launcher (docs/sweeps.md).
 """
 
 from __future__ import annotations
@@ -113,7 +120,18 @@ def _run_job(cfg: DictConfig, started: float) -> dict[str, float] | None:
             (out_dir / "snapshot.pt").unlink(missing_ok=True)  # another run's training state is not this one's
             run.log_params(flatten(resolved))
             run.log_text(OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
-        return _train(app, out_dir, run, hc.mode == RunMode.MULTIRUN, started)
+        final = _train(app, out_dir, run, hc.mode == RunMode.MULTIRUN, started)
+    if hc.mode != RunMode.MULTIRUN:
+        print(summary(run.run_id, final, time.perf_counter() - started))
+    return final
+
+
+def summary(run_id: str, final: dict[str, float], seconds: float) -> str:
+    """The line a single run ends with: where it is, what it scored, how long it took, where to look."""
+    ade, cv, fde = (final.get(k, float("nan")) for k in ("test/ade", "test/cv_ade", "test/fde"))
+    return (f"ablate-train: run {run_id} FINISHED in {seconds / 60:.1f} min: test ADE {ade:.3f} m ({ade / cv:.2f} x "
+            f"constant velocity), FDE {fde:.3f} m; `make ui` shows it (http://127.0.0.1:5000), "
+            f"`ablate-drive --policy {run_id}` drives it")
 
 
 def _end_orphans(store, stale_after_s: float) -> None:
@@ -289,6 +307,8 @@ def sigterm_interrupts():
 
 def main() -> None:
     argv = sys.argv[1:]
+    if any(a in ("--help", "-h") for a in argv):
+        print((__doc__ or "").strip() + "\n\nHydra's own help follows.\n")
     if not any(a in ("--help", "-h", "--cfg", "-c", "--info", "--hydra-help") for a in argv):
         preflight(argv)
     try:

@@ -95,6 +95,9 @@ def finish_sweep(cfg, parent: str) -> None:
     if rep.failed or unfinished:
         UNFINISHED[parent] = max(len(rep.failed), len(unfinished))
     tracking.end_run(store, parent, "FAILED" if UNFINISHED.get(parent) else "FINISHED")
+    page = rep.paths.get("html")
+    print(f"ablate-train: sweep {parent}: {len(rep.runs) - len(rep.failed)} of {len(rep.runs)} runs finished; "
+          + (f"its page: {page}; " if page else "") + "`make ui` shows it (http://127.0.0.1:5000)")
 
 
 def unfinished_jobs(sweep_dir: Path | None) -> list[str]:

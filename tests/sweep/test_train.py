@@ -3,6 +3,7 @@
 import math
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -36,6 +37,7 @@ BAD = [
     (["model/posenc=learned"], "Could not find 'model/posenc/learned'; available options: fourier, none"),
     (["model/perception=lstm"], "Could not find 'model/perception/lstm'; available options: none, rnn"),
     (["trainer.stepz=3"], "trainer.stepz: Key 'stepz' not in 'TrainerConfig'; did you mean 'steps'?"),
+    (["varient=F"], "did you mean the config group 'variant' (variant=<option>)?"),
     (["trainer.steps=many"], "trainer.steps: Value 'many' of type 'str' could not be converted to Integer"),
     (["model/posenc=fourier"], "model.posenc encodes positions for the bottleneck's pooling"),
     (["trainer.steps=-5"], "trainer.steps must be >= 1, got -5"),
@@ -337,3 +339,19 @@ def test_resuming_across_a_code_change_is_refused_or_recorded(tmp_path):
     assert len(s.client.search_runs([s.experiment_id], "")) == 1  # the same run, resumed
     tags = s.client.get_run(run.info.run_id).data.tags
     assert tags["ablate.code_digest"].startswith("0ldc0de+") and "+" in tags["ablate.git_commit"]
+
+
+@pytest.mark.slow
+def test_a_single_run_says_how_far_it_is_and_ends_with_a_summary(tmp_path):
+    res = train(tmp_path, *TINY, "closed_loop.enabled=false", "interpret.enabled=false")
+    assert res.returncode == 0, res.stderr[-2000:]
+    last = res.stdout.strip().splitlines()[-1]
+    assert last.startswith("ablate-train: run ") and "FINISHED in" in last and "test ADE" in last and "make ui" in last
+    log = next((tmp_path / "single" / "s").glob("*.log")).read_text()
+    assert "step 1/3: loss" in log and "samples/s, ETA" in log
+
+
+@pytest.mark.slow
+def test_help_prints_the_examples_first():
+    res = subprocess.run([sys.executable, "-m", "ablate.train", "--help"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and "model/attention=atrous,local" in res.stdout.split("Hydra's own help")[0]
