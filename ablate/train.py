@@ -164,18 +164,21 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
         os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str((Path(app.data.root) / "inductor").absolute()))
     seed_everything(app.seed, app.trainer.threads)
     model = build_model(app.model, app.raster, app.world, app.seed)
-    if run is not None and "job.pid" not in run.store.client.get_run(run.run_id).data.params:  # resumed: logged
+    if run is not None and "job.threads" not in run.store.client.get_run(run.run_id).data.params:  # resumed: logged
         import torch
 
         run.log_params({"model.parameters": sum(p.numel() for p in model.parameters()),
-                        "job.threads": torch.get_num_threads(), "job.pid": os.getpid(), "job.host": os.uname().nodename,
-                        "job.in_process": ablate.sweep.launchers.JOBS_IN_PROCESS[0]})
+                        "job.threads": torch.get_num_threads()})
+    if run is not None:  # process bookkeeping: tags, not params (the compare view plots params)
+        for k, v in {"pid": os.getpid(), "host": os.uname().nodename,
+                     "in_process": ablate.sweep.launchers.JOBS_IN_PROCESS[0]}.items():
+            run.set_tag(f"ablate.job.{k}", str(v))
     if run is not None:
         spans = {s: getattr(app.data, s) for s in paths}
         run.log_datasets({s: (p, f"world seeds {spans[s].seed_start}..{spans[s].seed_start + spans[s].n - 1} "
                                  f"({spans[s].n} samples)") for s, p in paths.items()})
         # the job's fixed cost up to training: planning, the run and its params, the data, the model (a worker's
-        # imports come before the job and are not in it; job.in_process says which of its worker's jobs it is)
+        # imports come before the job and are not in it; ablate.job.in_process says which of its worker's jobs it is)
         run.log_metrics({"time/setup_s": time.perf_counter() - started}, 0)
     ckpt = out_dir / "model.pt"
     samples: dict = {}  # the test split's per-sample metrics, filled by fit

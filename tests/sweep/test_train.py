@@ -113,7 +113,7 @@ def test_the_packing_preset_runs_jobs_in_parallel_workers_on_the_threads_asked_f
     assert res.returncode == 0, res.stderr[-3000:]
     _, _, kids = children(tmp)
     assert [r.data.params["job.threads"] for r in kids[0]] == ["1", "1"]
-    pids = {r.data.params["job.pid"] for r in kids[0]}
+    pids = {r.data.tags["ablate.job.pid"] for r in kids[0]}
     from ablate.sweep.launchers import cores
 
     assert len(pids) == min(2, cores())  # one worker process per job where the cores allow it
@@ -129,7 +129,7 @@ def test_a_packed_worker_runs_job_after_job_and_each_logs_which_it_was(tmp_path)
     _, _, kids = children(tmp_path)
     by_pid: dict[str, list[int]] = {}
     for r in kids[0]:
-        by_pid.setdefault(r.data.params["job.pid"], []).append(int(r.data.params["job.in_process"]))
+        by_pid.setdefault(r.data.tags["ablate.job.pid"], []).append(int(r.data.tags["ablate.job.in_process"]))
     assert len(kids[0]) == 4 and len(by_pid) <= 2, by_pid
     assert all(sorted(n) == list(range(1, len(n) + 1)) for n in by_pid.values()), by_pid
 
