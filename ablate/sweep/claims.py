@@ -233,9 +233,8 @@ def tests(per_seed: list[float], c: Claim, sesoi: float | None) -> Tests:
         holds = 0.0 if (m - c.boundary) * c.side > 0 else 1.0
         neg = (0.0 if abs(m) < sesoi else 1.0) if sesoi is not None else float("nan")
         return Tests(holds, 0.0 if (m - c.boundary) * c.side < 0 else 1.0, neg)
-    claim_side, other = ("greater", "less") if c.side > 0 else ("less", "greater")
-    holds = float(stats.ttest_1samp(x, c.boundary, alternative=claim_side).pvalue)
-    opposite = float(stats.ttest_1samp(x, c.boundary, alternative=other).pvalue)
+    holds = float(stats.ttest_1samp(x, c.boundary, alternative="greater" if c.side > 0 else "less").pvalue)
+    opposite = 1.0 - holds  # the same t statistic against the other tail (the t distribution is continuous)
     neg = float(DescrStatsW(x).ttost_mean(-sesoi, sesoi)[0]) if sesoi is not None else float("nan")
     return Tests(holds, opposite, neg)
 

@@ -188,12 +188,14 @@ def test_rerun_skips_finished_jobs_and_force_retrains(sweep):
 @pytest.mark.slow
 def test_a_failing_job_is_failed_with_its_traceback_and_the_sweep_goes_on(sweep):
     tmp, _ = sweep
-    res = train(tmp, "-m", "variant=B", "optim.lr=1e-3,1e30", *TINY, sweep="failing")
+    # a loss above 1e-9 x its first value for one step counts as diverged: that job fails at its first step
+    res = train(tmp, "-m", "variant=B", "trainer.divergence=0,1e-9", "trainer.divergence_steps=1", *TINY,
+                sweep="failing")
     s, parents, kids = children(tmp)
-    runs = {r.data.params["optim.lr"]: r for r in kids[-1]}
-    assert runs["1e+30"].info.status == "FAILED" and runs["0.001"].info.status == "FINISHED"
-    assert "NonFiniteLoss" in runs["1e+30"].data.tags["ablate.error"]
-    assert "traceback.txt" in {a.path for a in s.client.list_artifacts(runs["1e+30"].info.run_id)}
+    runs = {float(r.data.params["trainer.divergence"]): r for r in kids[-1]}
+    assert runs[1e-9].info.status == "FAILED" and runs[0.0].info.status == "FINISHED"
+    assert "diverged" in runs[1e-9].data.tags["ablate.error"]
+    assert "traceback.txt" in {a.path for a in s.client.list_artifacts(runs[1e-9].info.run_id)}
     assert "unfinished runs" in res.stdout and "FAILED" in res.stdout
     assert parents[-1].info.status == "FAILED"
     assert res.returncode == 1 and "1 job(s) of the sweep did not finish" in res.stderr, res.stderr[-2000:]
