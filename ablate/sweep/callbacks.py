@@ -89,6 +89,7 @@ def finish_sweep(cfg, parent: str) -> None:
     unfinished = unfinished_jobs(SWEEP_DIRS.get(parent))
     if unfinished:  # counted before the store is asked: a store that refuses writes has no FAILED run to show
         UNFINISHED[parent] = len(unfinished)
+        log.error("jobs that did not finish, by their overrides:\n%s", "\n".join(f"- {j}" for j in unfinished))
     store = tracking.open_store(cfg)
     rep = write_report(store, parent, Path(cfg.root) / "reports")
     print(rep.markdown)
@@ -109,5 +110,7 @@ def unfinished_jobs(sweep_dir: Path | None) -> list[str]:
     for job in sorted(p for p in sweep_dir.iterdir() if (p / ".hydra").is_dir()):
         status = (job / JOB_STATUS).read_text().strip() if (job / JOB_STATUS).exists() else "no status"
         if status != "finished":
-            out.append(f"{job.name}: {status[:300]}")
+            overrides = job / ".hydra" / "overrides.yaml"  # the job's own configuration, which names it
+            what = " ".join(OmegaConf.load(overrides)) if overrides.exists() else ""
+            out.append(f"{job.name}{f' ({what})' if what else ''}: {status[:300]}")
     return out

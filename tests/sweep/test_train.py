@@ -308,7 +308,8 @@ def test_the_sweep_counts_the_jobs_that_did_not_say_they_finished(tmp_path):
         if status:
             (tmp_path / name / JOB_STATUS).write_text(status + "\n")
     (tmp_path / "not-a-job").mkdir()
-    assert unfinished_jobs(tmp_path) == ["1: failed: the store refused", "2: no status"]
+    (tmp_path / "1" / ".hydra" / "overrides.yaml").write_text("- variant=B\n- model/attention=atrous\n")
+    assert unfinished_jobs(tmp_path) == ["1 (variant=B model/attention=atrous): failed: the store refused", "2: no status"]
     assert unfinished_jobs(None) == [] and unfinished_jobs(tmp_path / "missing") == []
 
 
