@@ -93,6 +93,8 @@ class Bundle:
 def study_note(b: Bundle) -> str:
     if not b.study:
         return ""
+    if not b.looks:
+        return " No look of the study is recorded yet (its first round is not complete): one look at the seeds there are."
     ns = [sorted({len(s) for s in look.values()}) for look in b.looks]
     return (f" A study of {len(b.looks)} look(s) (seeds per configuration at each: "
             f"{'; '.join('/'.join(map(str, n)) for n in ns)}; max_seeds {b.study.get('max_seeds')}): each claim's "
