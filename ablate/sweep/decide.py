@@ -109,7 +109,7 @@ def look_of(b: Bundle) -> dict[str, list[int]]:
     return {k: sorted(v) for k, v in b.by_label().items()}
 
 
-def evaluate(b: Bundle, cfg: ClaimsConfig, max_seeds: int) -> list[Result] | None:
+def evaluate(b: Bundle) -> list[Result] | None:
     """The study's claims over its looks so far (the bundle's own claims file, looks and max_seeds)."""
     from ablate.sweep.report import MixedCode, claims
 
@@ -150,7 +150,7 @@ def run(s: Settings) -> int:
     b.study = {**b.study, **study, **({"any_code": True} if s.any_code else {})}
     store = tracking.open_store(tracking.TrackingConfig(root=s.root))
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    results = evaluate(b, cfg, s.max_seeds)
+    results = evaluate(b)
     while True:
         have = look_of(b)
         target = plan_round(results, have, cfg, s.max_seeds, s.seeds_per_round)
@@ -182,7 +182,7 @@ def run(s: Settings) -> int:
         print(f"ablate-decide: {joined} runs joined the bundle {s.bundle} (ablate-train exit {rc})", flush=True)
         if not joined and look == have:
             raise StudyError(f"the round trained nothing new (ablate-train exited {rc}); see its report above")
-        results = evaluate(b, cfg, s.max_seeds)
+        results = evaluate(b)
         if results is not None:
             print(markdown(results, cfg, study_note(b)), flush=True)
     if s.results is not None:
