@@ -82,13 +82,6 @@ class Bundle:
             per.setdefault(r["variant"], []).append((r["end_ms"] - r["start_ms"]) / 60000 * r["threads"])
         return {k: float(np.mean(v)) for k, v in per.items()}
 
-    def commits(self) -> dict[str, list[str]]:
-        """label -> the commits that computed its finished runs."""
-        out: dict[str, set[str]] = {}
-        for r in self.finished():
-            out.setdefault(r["variant"], set()).add(r["commit"])
-        return {k: sorted(v) for k, v in out.items()}
-
 
 def study_note(b: Bundle) -> str:
     if not b.study:

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from ablate.sweep.bundle import Bundle
-from ablate.sweep.claims import Claim, paired_effects, seeds_needed
+from ablate.sweep.claims import Claim, _aligned, paired_effects, seeds_needed
 
 EFFECTS = (Claim("B − A in ADE", "ade", "B", "A", "greater"), Claim("E − D in S/log l", "entropy_norm", "E", "D", "less"))
 SESOI = {"ade": 0.02, "entropy_norm": 0.05}
@@ -41,8 +41,7 @@ def scene_variance(runs, c: Claim, kinds) -> float:
         xa, xb = runs[c.a][s], runs[c.b][s]
         if c.metric not in xa or c.metric not in xb:
             continue
-        order = np.argsort(xb["scene"])
-        d = xa[c.metric].astype(float) - xb[c.metric].astype(float)[order[np.searchsorted(xb["scene"][order], xa["scene"])]]
+        d = xa[c.metric].astype(float) - xb[c.metric].astype(float)[_aligned(c, s, xa, xb, "scene")]
         d = d[np.isfinite(d)]
         if len(d) > 1:
             out.append(float(d.var(ddof=1) / len(d)))
