@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from ablate.fs import ensure_writable, locked
+from ablate.identity import Finished, Prior, code_digest, me, owner_alive
 
 
 class TrackingError(RuntimeError):
@@ -169,7 +170,6 @@ def first_line(err: BaseException) -> str:
 
 def owner_tags() -> dict[str, str]:
     """Who trains a run: host, pid and start of this process, a heartbeat, and the SLURM job where there is one."""
-    from ablate.sweep.plan import me
 
     tags = {"ablate.owner": me(), "ablate.heartbeat": f"{time.time():.0f}"}
     if os.environ.get("SLURM_JOB_ID"):
@@ -184,7 +184,6 @@ def start_parent(store: Store, name: str, tags: dict[str, str]) -> str:
 
 
 def _alive(run, stale_after_s: float) -> bool:
-    from ablate.sweep.plan import owner_alive
 
     beat = run.data.tags.get("ablate.heartbeat")  # a run of an older version has none: its start counts
     beat_s = float(beat) if beat else run.info.start_time / 1000
@@ -235,9 +234,8 @@ def reuse_run(store: Store, source_id: str, name: str, tags: dict[str, str], par
 
 
 def finished_run(store: Store, config_hash: str, code: str | None = None):
-    """A FINISHED run with this config hash that was trained, not reused (a `plan.Finished`: one computed by the
+    """A FINISHED run with this config hash that was trained, not reused (an `identity.Finished`: one computed by the
     code `code` first), or None."""
-    from ablate.sweep.plan import Finished
 
     runs = store.client.search_runs([store.experiment_id],
                                     filter_string=f"tags.`ablate.config_hash` = '{config_hash}' and attributes.status = 'FINISHED'",
@@ -252,7 +250,6 @@ def finished_run(store: Store, config_hash: str, code: str | None = None):
 
 def run_code(tags: dict[str, str]) -> str | None:
     """The digest of the code that computed a run: its tag, or for a run from before the tag, its clean commit's."""
-    from ablate.sweep.identity import code_digest
 
     if tags.get("ablate.code_digest"):
         return tags["ablate.code_digest"]
@@ -354,8 +351,7 @@ class RunTracker:
 
 
 def prior_run(store: Store, run_id: str, stale_after_s: float):
-    """What the store knows of the run a job folder names (a `plan.Prior`), or None: deleted, or another store's."""
-    from ablate.sweep.plan import Prior
+    """What the store knows of the run a job folder names (an `identity.Prior`), or None: deleted, or another store's."""
 
     try:
         r = store.client.get_run(run_id)
@@ -406,10 +402,10 @@ def job_run(store: Store, name: str, tags: dict[str, str], parent_id: str | None
 def run_source(store: Store, run_id: str) -> dict:
     """What a results bundle keeps of the run that computed a result: its times, commit, identity tags and its
     threads (a reused child's own tags name the job that reused it, not the code that computed it)."""
-    r = store.client.get_run(run_id)
-    return {"start_ms": r.info.start_time, "end_ms": r.info.end_time or r.info.start_time, "status": r.info.status,
-            "tags": {k: v for k, v in r.data.tags.items() if k.startswith("ablate.")},
-            "threads": int(float(r.data.params.get("job.threads", r.data.params.get("trainer.threads", 1))))}
+    r = get_run(store, run_id)
+    return {"start_ms": r.start_ms, "end_ms": r.end_ms, "status": r.status,
+            "tags": {k: v for k, v in r.tags.items() if k.startswith("ablate.")},
+            "threads": int(float(r.params.get("job.threads", r.params.get("trainer.threads", 1))))}
 
 
 def run_text(store: Store, run_id: str, artifact: str) -> str | None:
@@ -417,10 +413,48 @@ def run_text(store: Store, run_id: str, artifact: str) -> str | None:
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
-        try:
-            return Path(store.client.download_artifacts(run_id, artifact, tmp)).read_text()
-        except Exception:  # MLflow raises several kinds for a missing artifact
-            return None
+        local = fetch_artifact(store, run_id, artifact, Path(tmp))
+        return local.read_text() if local is not None else None
+
+
+# -- reads: what the rest of ablate learns of the store, as plain records (no MLflow type leaves this module) -------
+
+@dataclass(frozen=True)
+class RunRecord:
+    """One run as the store holds it."""
+
+    run_id: str
+    name: str
+    status: str  # RUNNING, FINISHED, FAILED, KILLED
+    start_ms: int
+    end_ms: int  # start_ms while it runs
+    tags: dict[str, str]
+    params: dict[str, str]
+    metrics: dict[str, float]
+
+    @property
+    def wall_min(self) -> float:
+        return (self.end_ms - self.start_ms) / 60000
+
+
+def _record(r) -> RunRecord:
+    return RunRecord(r.info.run_id, r.info.run_name or "", r.info.status, r.info.start_time,
+                     r.info.end_time or r.info.start_time, dict(r.data.tags), dict(r.data.params), dict(r.data.metrics))
+
+
+def get_run(store: Store, run_id: str) -> RunRecord:
+    """The run, or TrackingError when the store has no such run."""
+    try:
+        return _record(store.client.get_run(run_id))
+    except Exception as err:  # MLflow raises several kinds for a missing run
+        raise TrackingError(f"no run {run_id} in {store.uri}: {first_line(err)}; give a run id from the MLflow UI") from None
+
+
+def sweep_children(store: Store, parent_id: str, finished_only: bool = False) -> list[RunRecord]:
+    """The runs of a sweep (its parent's children), oldest first."""
+    where = f"tags.mlflow.parentRunId = '{parent_id}'" + (" and attributes.status = 'FINISHED'" if finished_only else "")
+    runs = store.client.search_runs([store.experiment_id], where, order_by=["attributes.start_time ASC"], max_results=5000)
+    return [_record(r) for r in runs]
 
 
 def sweeps(store: Store) -> list[str]:
@@ -428,3 +462,30 @@ def sweeps(store: Store) -> list[str]:
     runs = store.client.search_runs([store.experiment_id], "tags.`ablate.role` = 'sweep'",
                                     order_by=["attributes.start_time DESC"], max_results=5000)
     return [r.info.run_id for r in runs]
+
+
+def latest_sweep(store: Store) -> str | None:
+    """The id of the latest sweep's parent run, or None when the experiment has none."""
+    return next(iter(sweeps(store)), None)
+
+
+def artifact_names(store: Store, run_id: str, folder: str | None = None) -> set[str]:
+    """The artifact paths at the top of a run (or of one of its folders)."""
+    return {a.path for a in store.client.list_artifacts(run_id, folder)}
+
+
+def fetch_artifact(store: Store, run_id: str, path: str, into: Path) -> Path | None:
+    """A run's artifact (a file or a folder) downloaded under `into`, or None when the run has none at `path`."""
+    try:
+        return Path(store.client.download_artifacts(run_id, path, str(into)))
+    except Exception:  # MLflow raises several kinds for a missing artifact
+        return None
+
+
+def add_to_run(store: Store, run_id: str, metrics: dict[str, float] | None = None, files: list[Path] = (),
+               folder: str | None = None) -> None:
+    """Log metrics (step 0) and files (under `folder`) to a run that may have ended (a sweep's parent)."""
+    for k, v in (metrics or {}).items():
+        store.client.log_metric(run_id, k, v)
+    for f in files:
+        store.client.log_artifact(run_id, str(f), folder)

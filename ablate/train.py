@@ -28,17 +28,18 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 import ablate.sweep.launchers  # the ablate_jobs resolver of hydra/launcher=local, its warnings filter, the job count
+from ablate import tracking
 from ablate.config import CONF_DIR, ConfigError, container, load, to_object
+from ablate.identity import PARENT_ENV, code_digest, config_hash, config_key, flatten, git_commit
 from ablate.preflight import expand, preflight
+from ablate.report.samples import SAMPLES_FILE, write_samples
 from ablate.sweep.callbacks import JOB_STATUS
-from ablate.sweep.identity import PARENT_ENV, code_digest, config_hash, config_key, flatten, git_commit
 from ablate.sweep.plan import Plan, Refuse, Resume, Reuse, Skip, Train, plan_job
-from ablate.sweep.samples import SAMPLES_FILE, write_samples
 
 log = logging.getLogger("ablate.train")
 # the code this process runs, as it was when it started: a launcher's worker runs job after job, and a checkout
 # that changes meanwhile does not change what the worker has loaded
-CODE = code_digest()  # the computing code (ablate.sweep.identity.COMPUTING)
+CODE = code_digest()  # the computing code (ablate.identity.COMPUTING)
 COMMIT = git_commit()
 COMPONENTS = ("variant", "model/attention", "model/bottleneck", "model/posenc", "model/perception", "model/feature_net",
               "raster", "world", "data", "trainer", "loss", "optim", "experiment", "recipe", "shape")
@@ -53,7 +54,6 @@ def run_job(cfg: DictConfig) -> dict[str, float] | None:
 
 
 def _run_job(cfg: DictConfig, started: float) -> dict[str, float] | None:
-    from ablate import tracking
 
     app = to_object(cfg)
     hc = HydraConfig.get()
@@ -135,7 +135,6 @@ def summary(run_id: str, final: dict[str, float], seconds: float) -> str:
 
 
 def _end_orphans(store, stale_after_s: float) -> None:
-    from ablate import tracking
 
     for run_id, reason in tracking.end_orphans(store, stale_after_s):
         log.warning("run %s ended KILLED: %s", run_id, reason)
@@ -164,7 +163,7 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
         os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str((Path(app.data.root) / "inductor").absolute()))
     seed_everything(app.seed, app.trainer.threads)
     model = build_model(app.model, app.raster, app.world, app.seed)
-    if run is not None and "job.threads" not in run.store.client.get_run(run.run_id).data.params:  # resumed: logged
+    if run is not None and "job.threads" not in tracking.get_run(run.store, run.run_id).params:  # resumed: logged
         import torch
 
         run.log_params({"model.parameters": sum(p.numel() for p in model.parameters()),
@@ -208,7 +207,7 @@ def _closed_loop(run, model, app, out: Path, samples: dict, at: int) -> dict[str
     from ablate.drive.cli import drive_run
 
     try:
-        name = run.store.client.get_run(run.run_id).data.tags.get("ablate.variant", "model")
+        name = tracking.get_run(run.store, run.run_id).tags.get("ablate.variant", "model")
         text, metrics, csv, per_scene = drive_run(name, app, model, app.closed_loop, out)
     except Exception as err:
         log.exception("the closed-loop pass failed: %s", err)
@@ -320,7 +319,6 @@ def main() -> None:
     except KeyboardInterrupt:  # the jobs' runs ended KILLED; so does the sweep's parent, without a report
         parent = os.environ.get(PARENT_ENV)
         if parent:
-            from ablate import tracking
             from ablate.sweep.callbacks import REPORTED
 
             REPORTED.add(parent)

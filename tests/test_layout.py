@@ -70,3 +70,26 @@ def test_the_config_layer_imports_no_engine_and_no_launcher():
         found = imports(path)
         assert "torch" not in found, path
         assert not any(m.startswith(("ablate.engine", "ablate.losses", "ablate.sweep", "ablate.train")) for m in found), path
+
+
+def test_only_tracking_talks_to_the_mlflow_client():
+    """The store's client is reached through tracking's functions alone: a `.client.` call elsewhere is MLflow
+    spreading again."""
+    for path in PKG.rglob("*.py"):
+        if path.name != "tracking.py":
+            assert ".client." not in path.read_text(), path
+
+
+def test_tracking_imports_nothing_above_it():
+    """tracking sits low: it may import the file helpers and identity, never the sweep, the report or training."""
+    found = {m for m in imports(PKG / "tracking.py") if m.startswith("ablate.")}
+    assert found and found <= {"ablate.fs", "ablate.identity"}, found
+
+
+def test_reporting_imports_nothing_that_runs_sweeps():
+    """ablate.report reads what sweeps wrote; running them (callbacks, the job plan, launchers, ablate-decide) is
+    ablate.sweep's, which may import the report, never the other way round."""
+    paths = list((PKG / "report").rglob("*.py"))
+    assert paths
+    for path in paths:
+        assert not any(m.startswith(("ablate.sweep", "ablate.train")) for m in imports(path)), path

@@ -33,20 +33,20 @@ def load_run(store, run_id: str):
     from ablate.checkpoint import load_checkpoint
     from ablate.config import ConfigError, to_object
     from ablate.models import build_model
+    from ablate.tracking import TrackingError, fetch_artifact, get_run
 
     try:
-        r = store.client.get_run(run_id)
-    except Exception:  # MLflow raises several kinds for a missing run
+        r = get_run(store, run_id)
+    except TrackingError:
         raise DriveError(f"no run {run_id} in {store.uri}; give a run id from the MLflow UI (or --policy expert|cv)") from None
-    if r.data.tags.get("ablate.role") == "sweep":
+    if r.tags.get("ablate.role") == "sweep":
         raise DriveError(f"run {run_id} is a sweep's parent; drive its children with --parent {run_id}")
     with tempfile.TemporaryDirectory() as tmp:
-        try:
-            cfg_path = store.client.download_artifacts(run_id, "config.yaml", tmp)
-            ckpt = store.client.download_artifacts(run_id, "checkpoint/model.pt", tmp)
-        except Exception:
-            raise DriveError(f"run {run_id} has no config.yaml or checkpoint/model.pt (status {r.info.status}); "
-                             "only a run that finished training can drive") from None
+        cfg_path = fetch_artifact(store, run_id, "config.yaml", Path(tmp))
+        ckpt = fetch_artifact(store, run_id, "checkpoint/model.pt", Path(tmp))
+        if cfg_path is None or ckpt is None:
+            raise DriveError(f"run {run_id} has no config.yaml or checkpoint/model.pt (status {r.status}); "
+                             "only a run that finished training can drive")
         raw = OmegaConf.load(cfg_path)
         if not isinstance(raw, DictConfig):
             raise DriveError(f"run {run_id}'s config.yaml is not a mapping; it was not written by ablate-train")
@@ -121,7 +121,7 @@ def _main(a) -> str:
     from ablate.config import ConfigError, load
     from ablate.drive import evaluate
     from ablate.drive.config import POLICIES, ClosedLoopConfig
-    from ablate.tracking import RunTracker, TrackingError, open_store
+    from ablate.tracking import RunTracker, TrackingError, get_run, open_store, sweep_children
 
     try:
         app = load(a.overrides)
@@ -147,13 +147,11 @@ def _main(a) -> str:
     except TrackingError as err:
         raise DriveError(str(err)) from None
     if a.parent:
-        kids = store.client.search_runs([store.experiment_id], f"tags.mlflow.parentRunId = '{a.parent}' and "
-                                        "attributes.status = 'FINISHED'", max_results=1000)
-        kids = [r for r in kids if "ablate.reused_run" not in r.data.tags]
+        kids = [r for r in sweep_children(store, a.parent, finished_only=True) if "ablate.reused_run" not in r.tags]
         if not kids:
             raise DriveError(f"sweep {a.parent} has no FINISHED trained child in {store.uri}; check the id "
                              "(the parent's run id, shown as the sweep's run in the MLflow UI)")
-        ids = [r.info.run_id for r in sorted(kids, key=lambda r: r.info.run_name or "")]
+        ids = [r.run_id for r in sorted(kids, key=lambda r: r.name)]
     else:
         ids = [a.policy]
     tables = []
@@ -162,14 +160,14 @@ def _main(a) -> str:
         if cfg.scenes > app_r.data.test.n:
             raise DriveError(f"--scenes {cfg.scenes} exceeds run {run_id}'s test split ({app_r.data.test.n} scenes); "
                              f"give at most {app_r.data.test.n}")
-        run = store.client.get_run(run_id)
-        text, metrics, csv, _ = drive_run(run.data.tags.get("ablate.variant", "model"), app_r, model, cfg,
+        run = get_run(store, run_id)
+        text, metrics, csv, _ = drive_run(run.tags.get("ablate.variant", "model"), app_r, model, cfg,
                                        Path(a.out or root / "drive" / run_id))
         tracker = RunTracker(store, run_id, flush_every=1000)
         tracker.log_metrics(metrics, app_r.trainer.steps)
         tracker.flush()
         tracker.log_artifacts(csv, "closed_loop")
-        tables.append(f"run {run_id} ({run.info.run_name}):\n{text}")
+        tables.append(f"run {run_id} ({run.name}):\n{text}")
     return "\n\n".join(tables)
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 from ablate.drive.causes import AttentionOverDrive, counterfactual_metrics, removable, without
 from ablate.drive.config import ClosedLoopConfig
 from ablate.drive.rollout import ConstantVelocity, Drive, Expert, ModelPolicy, Policy, run
-from ablate.drive.rules import METRICS, aggregate, judge
+from ablate.drive.rules import METRICS, RULES, aggregate, judge
 from ablate.world.config import WorldConfig
 from ablate.world.scenarios import build_spec
 from ablate.world.scene import Scene
@@ -85,8 +85,10 @@ def run_metrics(model_drives: Drives, refs: list[Drives], policy: ModelPolicy | 
 
 
 def write_rows(path: Path, sc: Scenes, all_drives: list[Drives]) -> Path:
-    """One row per scene and policy: seed, kind, causes, why it ended, every metric."""
+    """One row per scene and policy: seed, kind, causes, why it ended, the rules it broke (`+`-joined: a reader
+    needs no list of the rules), every metric."""
     write_csv(path, [{"policy": dr.policy, "seed": seed, "kind": kind, "causes": "+".join(causes), "ended": d.end or "",
+                      "broke": "+".join(k for k in RULES if row[k]),
                       **{m: f"{row[m]:.4g}" for m in METRICS}}
                      for dr in all_drives for seed, kind, causes, d, row in zip(sc.seeds, sc.kinds, sc.causes, dr.drives, dr.rows)])
     return path

@@ -12,7 +12,7 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
-from ablate.sweep.identity import PARENT_ENV, git_commit
+from ablate.identity import PARENT_ENV, git_commit
 
 log = logging.getLogger("ablate.sweep")
 REPORTED: set[str] = set()  # the sweeps whose report this process wrote (on_multirun_end, or ablate-train's exit)
@@ -81,7 +81,7 @@ def finish_sweep(cfg, parent: str) -> None:
     """Write the report and end the parent run (once: from on_multirun_end, or from ablate-train when
     Hydra stopped before reaching it)."""
     from ablate import tracking
-    from ablate.sweep.report import write_report
+    from ablate.report.render import write_report
 
     if parent in REPORTED:
         return

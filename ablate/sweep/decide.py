@@ -5,7 +5,7 @@
 
 Round by round: train the seeds the round needs (`ablate-train -m`, the real sweep path: runs already in the store
 are reused by config hash), join them to the study's results bundle (`bundle=`, default docs/results/study), record
-the look, recompute the claims (`ablate.sweep.claims`: Holm within each family, each claim's level spent over its
+the look, recompute the claims (`ablate.report.claims`: Holm within each family, each claim's level spent over its
 looks), and plan the next round: `seeds_per_round` more seeds, only for the configurations an undecided claim
 compares. It stops when every claim is decided, at `max_seeds`, or when the next round, timed from the runs' own
 wall times, would end past `budget_min`. The bundle is written after every round, whole or not at all, so a study
@@ -22,8 +22,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ablate.sweep.bundle import Bundle, export, load, save, study_note
-from ablate.sweep.claims import ClaimsConfig, Result, load_config, markdown
+from ablate.report.bundle import Bundle, export, load, save, study_note
+from ablate.report.claims import ClaimsConfig, Result, load_config, markdown
 
 log = logging.getLogger("ablate.decide")
 ROOT = Path(__file__).resolve().parents[2]
@@ -111,7 +111,7 @@ def look_of(b: Bundle) -> dict[str, list[int]]:
 
 def evaluate(b: Bundle) -> list[Result] | None:
     """The study's claims over its looks so far (the bundle's own claims file, looks and max_seeds)."""
-    from ablate.sweep.report import MixedCode, claims
+    from ablate.report.render import MixedCode, claims
 
     if not b.looks:
         return None
@@ -186,7 +186,7 @@ def run(s: Settings) -> int:
         if results is not None:
             print(markdown(results, cfg, study_note(b)), flush=True)
     if s.results is not None:
-        from ablate.sweep.docs import write_results_bundle
+        from ablate.report.docs import write_results_bundle
 
         write_results_bundle(b, s.bundle, s.results, store)
     decided = sum(r.verdict != "inconclusive" for r in results or [])

@@ -9,22 +9,9 @@ instead, so two trainings never mix in one run.
 
 from __future__ import annotations
 
-import os
-import time
 from dataclasses import dataclass
-from pathlib import Path
 
-
-@dataclass(frozen=True)
-class Prior:
-    """The run this job's folder names, as the store has it."""
-
-    run_id: str
-    status: str  # RUNNING, FINISHED, FAILED, KILLED
-    config_hash: str | None
-    parent: str | None
-    owner_alive: bool  # a live process (here, or with a fresh heartbeat elsewhere) owns it
-    code: str | None = None  # the digest of the code that started it (ablate.code_digest; None: from before)
+from ablate.identity import Finished, Prior
 
 
 @dataclass(frozen=True)
@@ -55,15 +42,6 @@ class Refuse:
 Plan = Resume | Skip | Reuse | Train | Refuse
 
 
-@dataclass(frozen=True)
-class Finished:
-    """A FINISHED, trained run with the job's config hash, and the digest of the code that computed it."""
-
-    run_id: str
-    code: str | None = None
-    commit: str = "unknown"
-
-
 def plan_job(config_hash: str, parent: str | None, force: bool, prior: Prior | None, finished: Finished | None,
              code: str = "", resume_any: bool = False, reuse_any: bool = True) -> Plan:
     """prior: the run the job folder names (None: none, or not in this store); finished: a FINISHED, trained run
@@ -91,32 +69,3 @@ def plan_job(config_hash: str, parent: str | None, force: bool, prior: Prior | N
         why = why or (f"the FINISHED run {finished.run_id} of this config was computed by other code (digest "
                       f"{finished.code or 'unknown'}); reuse=any_code would reuse it")
     return Train(why)
-
-
-# -- owners: which process trains a run, and whether it still lives ------------------------------------------
-
-def _start_ticks(pid: int) -> str | None:
-    """The process's start time in clock ticks since boot (field 22 of /proc/<pid>/stat): with the pid it names
-    one process, not whichever later reuses the number."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    return stat.rsplit(")", 1)[1].split()[19]
-
-
-def me() -> str:
-    """host:pid:start of this process."""
-    return f"{os.uname().nodename}:{os.getpid()}:{_start_ticks(os.getpid())}"
-
-
-def owner_alive(owner: str | None, heartbeat_s: float | None, stale_after_s: float, now: float | None = None) -> bool:
-    """On this host: the owning process exists (same pid, same start). Elsewhere (a cluster node): its last
-    heartbeat is younger than stale_after_s. A run with neither is not alive."""
-    if owner:
-        host, pid, start = (owner.split(":") + ["", "", ""])[:3]
-        if host == os.uname().nodename:
-            return pid.isdigit() and _start_ticks(int(pid)) == start
-    if heartbeat_s is None:
-        return False
-    return (now if now is not None else time.time()) - heartbeat_s < stale_after_s

@@ -3,7 +3,7 @@
 # each seed. effect = mean over seeds of the mean per-scene difference a - b. kind:
 #   greater: the claim is effect > 0;  less: effect < 0;  noninferior: effect < margin (a is no worse than b
 #   by more than `margin`, in the metric's units).
-# Verdicts (ablate/sweep/claims.py): `holds` (one-sided t-test of the per-seed effects against 0 or the margin),
+# Verdicts (ablate/report/claims.py): `holds` (one-sided t-test of the per-seed effects against 0 or the margin),
 # `contradicted` (significant on the other side, or negligible: a TOST shows |effect| < the metric's sesoi),
 # `inconclusive` (neither; the row then says how many seeds would decide it). Each family is corrected within
 # itself (Holm); a study that adds seeds (`ablate-decide`) spends each claim's level over its looks

@@ -42,7 +42,15 @@ def test_the_references_drive_and_print_their_table(capsys, tmp_path):
     rows = {line.split("|")[1].strip(): line for line in out.splitlines() if line.startswith("| ") and "policy" not in line}
     assert set(rows) == {"expert", "cv"}
     assert rows["expert"].split("|")[4].strip() == "0.000"  # no at-fault collision
-    assert (tmp_path / "drive" / "cv" / "scenes.csv").read_text().count("\n") == 1 + 2 * 6
+    import csv
+
+    from ablate.drive.rules import RULES
+
+    with open(tmp_path / "drive" / "cv" / "scenes.csv") as f:
+        scenes = list(csv.DictReader(f))
+    assert len(scenes) == 2 * 6
+    for r in scenes:  # the rules a drive broke, by name: exactly those whose column is set
+        assert (r["broke"].split("+") if r["broke"] else []) == [k for k in RULES if float(r[k])]
 
 
 @pytest.mark.slow  # 8 panel scenes driven for the strips, besides the run's own: about 20 s

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from ablate.sweep.bundle import export, load, save
-from ablate.sweep.claims import markdown
+from ablate.report.bundle import export, load, save
+from ablate.report.claims import markdown
+from ablate.report.render import claims
 from ablate.sweep.decide import StudyError, parse
-from ablate.sweep.report import claims
 from ablate.tracking import TrackingConfig, open_store, sweeps
 from helpers.process import Running
 from helpers.train import TINY

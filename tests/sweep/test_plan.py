@@ -7,7 +7,8 @@ import time
 
 import pytest
 
-from ablate.sweep.plan import Finished, Prior, Refuse, Resume, Reuse, Skip, Train, me, owner_alive, plan_job
+from ablate.identity import Finished, Prior, me, owner_alive
+from ablate.sweep.plan import Refuse, Resume, Reuse, Skip, Train, plan_job
 from ablate.tracking import TrackingConfig, end_orphans, job_run, open_store, prior_run, start_parent
 
 CODE = "c0de"
@@ -117,7 +118,7 @@ def test_the_config_hash_is_what_a_run_computes_not_where_it_writes():
     from dataclasses import asdict
 
     from ablate.config import load
-    from ablate.sweep.identity import config_hash
+    from ablate.identity import config_hash
 
     def h(*overrides):
         return config_hash(asdict(load(["variant=A", *overrides])))

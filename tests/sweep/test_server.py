@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from ablate.sweep.table import collect  # noqa: E402
+from ablate.report.table import collect  # noqa: E402
 from ablate.tracking import TrackingConfig, open_store  # noqa: E402
 from helpers.services import ROOT, MlflowServer
 from helpers.train import TINY, train
@@ -36,7 +36,7 @@ def test_a_sweep_logs_through_the_server_and_the_report_reads_it_back(server, tm
     rep = collect(s, parent.info.run_id)
     for r in kids:
         assert math.isclose(rep.rows[r.data.tags["ablate.variant"]]["test.ade"].mean, r.data.metrics["test.ade"])
-    out = subprocess.run([sys.executable, "-m", "ablate.sweep.cli", "--uri", server.uri, "--root", str(tmp_path / "r"),
+    out = subprocess.run([sys.executable, "-m", "ablate.report.cli", "--uri", server.uri, "--root", str(tmp_path / "r"),
                           "--parent", parent.info.run_id], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "| A | 1 |" in out.stdout and "| B | 1 |" in out.stdout

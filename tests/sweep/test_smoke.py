@@ -31,7 +31,7 @@ def test_the_smoke_sweep_trains_all_six_variants(smoke):
     for v in VARIANTS:
         assert f"| {v} | 1 |" in res.stdout
     assert "attention on the cause per scenario kind" in res.stdout
-    from ablate.sweep.samples import read_samples
+    from ablate.report.samples import read_samples
     from ablate.world import KINDS
 
     s, _, _ = children(tmp)

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from ablate.config import load
-from ablate.sweep.table import collect
+from ablate.report.table import collect
 from helpers.train import TINY, children, store, train
 
 

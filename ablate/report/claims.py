@@ -16,7 +16,7 @@ tested across seeds with Student t (scipy.stats, statsmodels), each one-sided at
 Claims come in families (primary: the paper's headline, at most six; secondary: the rest), each corrected within
 itself by Holm: a family's undecided claims share its alpha equally, and a decided claim's share passes to the
 others. A study that adds seeds looks again after each round (`looks`); each claim's level is then spent over its
-looks (`ablate.sweep.sequential`, O'Brien-Fleming type), which keeps the error rate under repeated looks
+looks (`ablate.report.sequential`, O'Brien-Fleming type), which keeps the error rate under repeated looks
 (Maurer & Bretz 2013: Holm's reallocation with group-sequential boundaries). A decided claim stays decided.
 """
 
@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ablate.sweep.sequential import SPENDING, nominal_levels
+from ablate.report.sequential import SPENDING, nominal_levels
 
 log = logging.getLogger("ablate.claims")
 
@@ -110,7 +110,7 @@ class ClaimsConfig:
     min_seeds: int = 3
     claims: list[Claim] = field(default_factory=list)
     sesoi: dict[str, Sesoi] = field(default_factory=dict)
-    spending: str = "obf"  # how a study spends each claim's level over its looks (ablate.sweep.sequential)
+    spending: str = "obf"  # how a study spends each claim's level over its looks (ablate.report.sequential)
 
     def __post_init__(self) -> None:
         if self.spending not in SPENDING:

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from ablate.sweep import variance
-from ablate.sweep.bundle import Bundle, load, save
-from ablate.sweep.report import claims, render
-from ablate.sweep.table import build
+from ablate.report import variance
+from ablate.report.bundle import Bundle, load, save
+from ablate.report.render import claims, render
+from ablate.report.table import build
 
 SCENES = np.arange(100, 140)
 

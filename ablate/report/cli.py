@@ -1,5 +1,5 @@
 """`ablate-report`: a sweep's comparison table (and its claims), again; or a results document or the recipe's table
-from a sweep (`ablate.sweep.docs`)."""
+from a sweep (`ablate.report.docs`)."""
 
 from __future__ import annotations
 
@@ -7,12 +7,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from ablate.sweep.docs import write_results, write_results_bundle, write_study
-from ablate.sweep.report import render, write_files, write_report
+from ablate.report.docs import write_results, write_results_bundle, write_study
+from ablate.report.render import render, write_files, write_report
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ablate.tracking import TrackingConfig, TrackingError, open_store
+    from ablate.tracking import TrackingConfig, TrackingError, latest_sweep, open_store
 
     ap = argparse.ArgumentParser(prog="ablate-report", description="The comparison table of a sweep.")
     ap.add_argument("--parent", action="append", help="the sweep's parent run id (default: the latest sweep); "
@@ -48,11 +48,9 @@ def main(argv: list[str] | None = None) -> int:
         parents = args.parent or []
         parent = parents[0] if parents else None
         if parent is None:
-            sweeps = store.client.search_runs([store.experiment_id], "tags.`ablate.role` = 'sweep'",
-                                              order_by=["attributes.start_time DESC"], max_results=1)
-            if not sweeps:
+            parent = latest_sweep(store)
+            if parent is None:
                 raise TrackingError(f"no sweep in experiment {args.experiment!r}; run `ablate-train -m ...` first")
-            parent = sweeps[0].info.run_id
         if args.recipe:
             return write_study(store, parents or [parent], Path(args.recipe), args.root, "recipe")
         if args.shapes:
@@ -60,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.results:
             return write_results(store, parent, Path(args.results), Path(args.root) / "reports", args.root)
         if args.export_bundle:
-            from ablate.sweep.bundle import export, save
+            from ablate.report.bundle import export, save
 
             b = export(store, [parent])
             save(b, Path(args.export_bundle))
@@ -79,8 +77,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _from_bundle(args) -> int:
-    from ablate.sweep.bundle import load
-    from ablate.sweep.table import build
+    from ablate.report.bundle import load
+    from ablate.report.table import build
     from ablate.tracking import TrackingConfig, TrackingError, open_store
 
     try:
@@ -111,7 +109,7 @@ def _from_bundle(args) -> int:
 
 
 def _variance(b, args) -> int:
-    from ablate.sweep import variance
+    from ablate.report import variance
 
     commits = sorted({r["commit"][:12] for r in b.finished()})
     text = "\n".join([

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ablate import tracking
+
 SAMPLES_FILE = "test_samples.npz"
 
 
@@ -23,9 +25,8 @@ def write_samples(path: Path, samples: dict[str, np.ndarray]) -> None:
 def read_samples(store, run_id: str) -> dict[str, np.ndarray] | None:
     """A run's per-sample test metrics, or None when it has none (a run from before they were kept)."""
     with tempfile.TemporaryDirectory() as tmp:
-        try:
-            local = store.client.download_artifacts(run_id, f"samples/{SAMPLES_FILE}", tmp)
-        except Exception:  # MLflow raises several kinds for a missing artifact
+        local = tracking.fetch_artifact(store, run_id, f"samples/{SAMPLES_FILE}", Path(tmp))
+        if local is None:
             return None
         with np.load(local, allow_pickle=False) as z:
             return {k: z[k] for k in z.files}

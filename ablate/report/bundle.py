@@ -29,7 +29,7 @@ VERSION = 1
 
 @dataclass
 class Bundle:
-    runs: list[dict] = field(default_factory=list)  # records (ablate.sweep.table.sweep_records) + identity, times
+    runs: list[dict] = field(default_factory=list)  # records (ablate.report.table.sweep_records) + identity, times
     samples: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # config hash -> per-sample metrics
     looks: list[dict[str, list[int]]] = field(default_factory=list)
     study: dict = field(default_factory=dict)
@@ -140,9 +140,9 @@ def export(store, parents: list[str]) -> Bundle:
 
     from ablate import tracking
     from ablate.config import container
-    from ablate.sweep.identity import config_hash, config_key
-    from ablate.sweep.samples import read_samples
-    from ablate.sweep.table import sweep_records
+    from ablate.identity import config_hash, config_key
+    from ablate.report.samples import read_samples
+    from ablate.report.table import sweep_records
 
     b = Bundle()
     for parent in parents:

@@ -6,9 +6,20 @@ from pathlib import Path
 
 import pytest
 
-from ablate.sweep.html import markdown_html
-from ablate.sweep.report import markdown, to_csv, to_latex
-from ablate.sweep.table import CLOSED_LOOP, METRICS, Cell, Report, best, by_kind, closed_loop, collect, diagnostics, t95
+from ablate.report.html import markdown_html
+from ablate.report.render import markdown, to_csv, to_latex
+from ablate.report.table import (
+    CLOSED_LOOP,
+    METRICS,
+    Cell,
+    Report,
+    best,
+    by_kind,
+    closed_loop,
+    collect,
+    diagnostics,
+    t95,
+)
 
 
 def report():
@@ -88,12 +99,12 @@ def test_latex_escapes_and_bolds_the_best():
 def test_the_sweep_command_is_rerunnable_from_another_clone():
     from types import SimpleNamespace
 
-    from ablate.sweep.docs import _command
+    from ablate.report.docs import _command
 
     root = Path(__file__).resolve().parents[2]
     tags = {"ablate.overrides": f"experiment=ablation tracking.root={root}/runs/abl data.root=/mnt/other/cache "
                                 "hydra.sweep.dir=/mnt/other/sweeps model.feature_net.width=32 interpret.out=/mnt/x"}
-    cmd = _command(SimpleNamespace(data=SimpleNamespace(tags=tags)))
+    cmd = _command(SimpleNamespace(tags=tags))
     # inside the checkout: relative; a location elsewhere: left out; any other absolute value: kept as it is
     assert cmd == "ablate-train experiment=ablation tracking.root=runs/abl model.feature_net.width=32 interpret.out=/mnt/x"
 
@@ -122,12 +133,13 @@ def test_the_closed_loop_table_puts_the_references_first_and_reads_the_runs_own_
 
 def test_the_page_lists_each_variant_s_worst_drives_first(tmp_path):
     from ablate.drive.rules import METRICS
-    from ablate.sweep.html import worst_drives
+    from ablate.report.html import worst_drives
 
     f = tmp_path / "F"
     f.mkdir()
-    head = "policy,seed,kind,causes,ended," + ",".join(METRICS)
+    head = "policy,seed,kind,causes,ended,broke," + ",".join(METRICS)
     row = lambda policy, seed, score, collision: (f"{policy},{seed},cruise,road,{'collision' if collision else ''},"
+                                                  + ("collision+collision_at_fault," if collision else ",")
                                                   + ",".join(str(collision if m.startswith("collision") else score if m == "score" else 0)
                                                              for m in METRICS))
     (f / "scenes.csv").write_text("\n".join([head, row("expert", 1, 1.0, 0), row("F", 1, 0.9, 0), row("F", 2, 0.1, 1),
@@ -140,7 +152,7 @@ def test_the_page_lists_each_variant_s_worst_drives_first(tmp_path):
 def test_the_shapes_table_groups_by_shape_shows_the_seeds_range_and_the_steps_each_bought(tmp_path):
     """`ablate-report --shapes` from a real store: one row per conf/shape/ file, the default first, the Δ against
     it, the headline's range over seeds, and the training steps each shape reached in the same time."""
-    from ablate.sweep.cli import main
+    from ablate.report.cli import main
     from ablate.tracking import TrackingConfig, end_run, job_run, open_store, start_parent
 
     store = open_store(TrackingConfig(root=str(tmp_path)))

@@ -8,7 +8,8 @@ import io
 import math
 from pathlib import Path
 
-from ablate.sweep.table import METRICS, Report, best, by_kind, closed_loop, collect, columns, diagnostics
+from ablate import tracking
+from ablate.report.table import METRICS, Report, best, by_kind, closed_loop, collect, columns, diagnostics
 
 
 def markdown(rep: Report) -> str:
@@ -126,7 +127,7 @@ def claims(bundle, config: Path | None = None, any_code: bool = False):
     max_seeds and claims file where the bundle is a study's), or None when it has fewer than two configurations
     with samples. Runs of different computing code (ablate.code_digest) are paired only with any_code (or a study's
     any_code): else MixedCode."""
-    from ablate.sweep.claims import evaluate_claims, load_config
+    from ablate.report.claims import evaluate_claims, load_config
     from ablate.world import KINDS
 
     runs = bundle.by_label()
@@ -146,8 +147,8 @@ def claims(bundle, config: Path | None = None, any_code: bool = False):
 
 def render(rep: Report, bundle, any_code: bool = False) -> Report:
     """The claims and the Markdown of a table model, from the bundle of its runs."""
-    from ablate.sweep import claims as claims_md
-    from ablate.sweep.bundle import study_note
+    from ablate.report import claims as claims_md
+    from ablate.report.bundle import study_note
 
     try:
         verdicts = claims(bundle, any_code=any_code)
@@ -177,7 +178,7 @@ def write_files(rep: Report, out: Path) -> Report:
 def write_report(store, parent_id: str, out_root: Path, html: bool = True) -> Report:
     """Collect, format, write under out_root/<parent>/ (with the HTML page unless html=False) and log to
     the parent run's report/."""
-    from ablate.sweep.bundle import export
+    from ablate.report.bundle import export
 
     rep = render(collect(store, parent_id), export(store, [parent_id]))
     out = Path(out_root).absolute() / parent_id
@@ -185,12 +186,10 @@ def write_report(store, parent_id: str, out_root: Path, html: bool = True) -> Re
     if html:
         import time
 
-        from ablate.sweep.html import write_html
+        from ablate.report.html import write_html
 
         t0 = time.perf_counter()
         rep.paths["html"] = write_html(store, rep, parent_id, out)
-        store.client.log_metric(parent_id, "time.report_html_s", time.perf_counter() - t0)
-    for p in rep.paths.values():
-        if p.exists():
-            store.client.log_artifact(parent_id, str(p), "report")
+        tracking.add_to_run(store, parent_id, {"time.report_html_s": time.perf_counter() - t0})
+    tracking.add_to_run(store, parent_id, files=[p for p in rep.paths.values() if p.exists()], folder="report")
     return rep

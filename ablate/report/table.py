@@ -10,6 +10,8 @@ import statistics
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ablate import tracking
+
 # metric key in MLflow -> (column, lower is better; None: no direction, nothing marked)
 METRICS = {
     "test.ade": ("ADE (m)", True),
@@ -118,11 +120,10 @@ class Report:
 
 def sweep_records(store, parent_id: str) -> list[dict]:
     """Every child run of a sweep as a plain record: name, variant, seed, status, ids, error, metrics, tags."""
-    runs = store.client.search_runs([store.experiment_id], f"tags.mlflow.parentRunId = '{parent_id}'", max_results=5000)
-    return [{"name": r.info.run_name, "variant": r.data.tags.get("ablate.variant", "?"), "seed": r.data.tags.get("ablate.seed"),
-             "status": r.info.status, "run_id": r.info.run_id, "error": r.data.tags.get("ablate.error", ""),
-             "source_id": r.data.tags.get("ablate.reused_run", r.info.run_id), "metrics": dict(r.data.metrics),
-             "tags": {k: v for k, v in r.data.tags.items() if k.startswith("ablate.")}} for r in runs]
+    return [{"name": r.name, "variant": r.tags.get("ablate.variant", "?"), "seed": r.tags.get("ablate.seed"),
+             "status": r.status, "run_id": r.run_id, "error": r.tags.get("ablate.error", ""),
+             "source_id": r.tags.get("ablate.reused_run", r.run_id), "metrics": dict(r.metrics),
+             "tags": {k: v for k, v in r.tags.items() if k.startswith("ablate.")}} for r in tracking.sweep_children(store, parent_id)]
 
 
 def collect(store, parent_id: str) -> Report:

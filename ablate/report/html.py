@@ -15,7 +15,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ablate.sweep.table import METRICS, Report, best, by_kind, closed_loop, columns, diagnostics
+from ablate import tracking
+from ablate.report.table import METRICS, Report, best, by_kind, closed_loop, columns, diagnostics
 
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 1.5em; color: #222; }
@@ -94,12 +95,13 @@ def fetch(store, rep: Report, into: Path, folder: str = "interpret") -> dict[str
     for r in sorted(rep.runs, key=lambda r: (r["variant"], str(r["seed"]))):
         if r["status"] != "FINISHED" or r["variant"] in found:
             continue
-        names = {a.path for a in store.client.list_artifacts(r["source_id"])}
-        if folder not in names:
+        if folder not in tracking.artifact_names(store, r["source_id"]):
             continue
         dst = into / folder / r["variant"]
         dst.mkdir(parents=True, exist_ok=True)
-        found[r["variant"]] = Path(store.client.download_artifacts(r["source_id"], folder, str(dst)))
+        got = tracking.fetch_artifact(store, r["source_id"], folder, dst)
+        if got is not None:
+            found[r["variant"]] = got
     return found
 
 
@@ -169,8 +171,6 @@ def worst_drives(folders: dict[str, Path], n: int = 5) -> str:
     """Per variant, its n lowest-scoring closed-loop drives (from closed_loop/scenes.csv), as a Markdown table."""
     import csv
 
-    from ablate.drive.rules import RULES
-
     out = ["| variant | seed | kind | causes | ended | rules broken | progress | score |", "|---|---|---|---|---|---|---|---|"]
     for v, f in sorted(folders.items()):
         if not (f / "scenes.csv").exists():
@@ -178,7 +178,7 @@ def worst_drives(folders: dict[str, Path], n: int = 5) -> str:
         with open(f / "scenes.csv") as fh:
             rows = [r for r in csv.DictReader(fh) if r["policy"] not in ("expert", "cv")]
         for r in sorted(rows, key=lambda r: float(r["score"]))[:n]:
-            broke = ", ".join(k for k in RULES if float(r[k])) or "none"
+            broke = r.get("broke", "").replace("+", ", ") or "none"
             out.append(f"| {v} | {r['seed']} | {r['kind']} | {r['causes'] or 'road'} | {r['ended'] or '–'} | {broke} | "
                        f"{float(r['progress']):.2f} | {float(r['score']):.2f} |")
     return "\n".join(out) if len(out) > 2 else ""
@@ -203,15 +203,15 @@ def write_html(store, rep: Report, parent_id: str, out: Path) -> Path:
     try:
         folders = fetch(store, rep, tmp)
         driven = fetch(store, rep, tmp, "closed_loop")
-        parent = store.client.get_run(parent_id)
+        parent = tracking.get_run(store, parent_id)
         hist = histogram_chart(folders, tmp / "histogram.png")
         fig6 = rep.paths.get("png")
         failed = "".join(f"<li>{html.escape(r['name'])} ({r['status']}): {html.escape(r['error'][:300])}</li>" for r in rep.failed)
         body = [
-            f"<h1>ablate sweep {html.escape(parent.info.run_name or parent_id)}</h1>",
+            f"<h1>ablate sweep {html.escape(parent.name or parent_id)}</h1>",
             f"<p class='note'>parent run {parent_id}; {len(rep.runs)} runs; computed by "
             f"{html.escape('; '.join(f'{v} {chr(44).join(cs)}' for v, cs in sorted(rep.commits().items())) or '?')}; "
-            f"overrides: {html.escape(parent.data.tags.get('ablate.overrides', ''))}</p>",
+            f"overrides: {html.escape(parent.tags.get('ablate.overrides', ''))}</p>",
             "<h2>Comparison (test split, mean ± std over seeds)</h2>", _table(rep),
             "<h2>Why a driver is wrong: decoders, speed, top-1 per step</h2>",
             markdown_html(diagnostics(rep)) if rep.diagnostics else "<p class='note'>no diagnostics.</p>",

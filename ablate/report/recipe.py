@@ -11,6 +11,8 @@ import statistics
 from dataclasses import dataclass
 from pathlib import Path
 
+from ablate import tracking
+
 HEADLINE = "val.ade_ratio"
 COLUMNS = {HEADLINE: "ADE / CV", "val.decision_ade_ratio": "decision / CV", "val.rest_ade_ratio": "rest / CV",
            "train.samples_per_s": "samples/s"}
@@ -51,18 +53,15 @@ def describe(lever: str, group: str = "recipe") -> str:
 def collect(store, parent_id: str, group: str = "recipe") -> dict[tuple[str, str], dict[str, list[float]]]:
     """(lever, variant) -> metric -> values over seeds, for the sweep's FINISHED children."""
     columns = STUDIES[group].columns
-    runs = store.client.search_runs([store.experiment_id], f"tags.mlflow.parentRunId = '{parent_id}'", max_results=5000)
     out: dict[tuple[str, str], dict[str, list[float]]] = {}
-    for r in runs:
-        if r.info.status != "FINISHED":
-            continue
+    for r in tracking.sweep_children(store, parent_id, finished_only=True):
         source = r
-        if (reused := r.data.tags.get("ablate.reused_run")) is not None:
-            source = store.client.get_run(reused)
-        key = (r.data.tags.get(f"ablate.choice.{group}", "default"), r.data.tags.get("ablate.variant", "?"))
+        if (reused := r.tags.get("ablate.reused_run")) is not None:
+            source = tracking.get_run(store, reused)
+        key = (r.tags.get(f"ablate.choice.{group}", "default"), r.tags.get("ablate.variant", "?"))
         cells = out.setdefault(key, {k: [] for k in columns})
         for k in columns:
-            x = source.data.metrics.get(k)
+            x = source.metrics.get(k)
             if x is not None and math.isfinite(x):
                 cells[k].append(x)
     return out

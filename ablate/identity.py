@@ -1,11 +1,15 @@
-"""What makes two jobs the same job: a hash of the resolved config, minus what does not change results."""
+"""Identity: what makes two jobs the same job (a hash of the resolved config, minus what does not change results),
+the code that computed a run, the process that owns one, and what the store records of a run's identity."""
 
 from __future__ import annotations
 
 import copy
 import hashlib
 import json
+import os
 import subprocess
+import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +40,7 @@ def config_hash(resolved: dict[str, Any]) -> str:
 def code_digest(commit: str | None = None) -> str:
     """12 hex digits of the computing code (COMPUTING): of this checkout, or of a commit (from git; for runs from
     before the digest was tagged). "unknown" where a commit's files cannot be read."""
-    root = Path(__file__).resolve().parents[2]
+    root = Path(__file__).resolve().parents[1]
     pkg = root / "ablate"
     h = hashlib.sha256()
     if commit is None:
@@ -77,10 +81,62 @@ def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def git_commit() -> str:
     try:
-        root = Path(__file__).resolve().parents[2]
+        root = Path(__file__).resolve().parents[1]
         out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
         dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
                                capture_output=True, text=True, timeout=5).stdout.strip()
         return out.stdout.strip() + ("-dirty" if dirty else "") if out.returncode == 0 else "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
+
+
+# -- what the store records of a run's identity ------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Prior:
+    """The run this job's folder names, as the store has it."""
+
+    run_id: str
+    status: str  # RUNNING, FINISHED, FAILED, KILLED
+    config_hash: str | None
+    parent: str | None
+    owner_alive: bool  # a live process (here, or with a fresh heartbeat elsewhere) owns it
+    code: str | None = None  # the digest of the code that started it (ablate.code_digest; None: from before)
+
+
+@dataclass(frozen=True)
+class Finished:
+    """A FINISHED, trained run with the job's config hash, and the digest of the code that computed it."""
+
+    run_id: str
+    code: str | None = None
+    commit: str = "unknown"
+
+
+# -- owners: which process trains a run, and whether it still lives ------------------------------------------
+
+def _start_ticks(pid: int) -> str | None:
+    """The process's start time in clock ticks since boot (field 22 of /proc/<pid>/stat): with the pid it names
+    one process, not whichever later reuses the number."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return stat.rsplit(")", 1)[1].split()[19]
+
+
+def me() -> str:
+    """host:pid:start of this process."""
+    return f"{os.uname().nodename}:{os.getpid()}:{_start_ticks(os.getpid())}"
+
+
+def owner_alive(owner: str | None, heartbeat_s: float | None, stale_after_s: float, now: float | None = None) -> bool:
+    """On this host: the owning process exists (same pid, same start). Elsewhere (a cluster node): its last
+    heartbeat is younger than stale_after_s. A run with neither is not alive."""
+    if owner:
+        host, pid, start = (owner.split(":") + ["", "", ""])[:3]
+        if host == os.uname().nodename:
+            return pid.isdigit() and _start_ticks(int(pid)) == start
+    if heartbeat_s is None:
+        return False
+    return (now if now is not None else time.time()) - heartbeat_s < stale_after_s

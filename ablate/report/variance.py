@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from ablate.sweep.bundle import Bundle
-from ablate.sweep.claims import Claim, _aligned, paired_effects, seeds_needed
+from ablate.report.bundle import Bundle
+from ablate.report.claims import Claim, _aligned, paired_effects, seeds_needed
 
 EFFECTS = (Claim("B − A in ADE", "ade", "B", "A", "greater"), Claim("E − D in S/log l", "entropy_norm", "E", "D", "less"))
 SESOI = {"ade": 0.02, "entropy_norm": 0.05}

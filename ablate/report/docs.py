@@ -7,7 +7,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ablate.sweep.identity import LOCATIONS
+from ablate import tracking
+from ablate.identity import LOCATIONS
 
 
 def _command(run) -> str:
@@ -16,7 +17,7 @@ def _command(run) -> str:
     says where the sweep wrote, not what it computed) left out."""
     root = Path(__file__).resolve().parents[2]
     out = []
-    for o in run.data.tags.get("ablate.overrides", "").split():
+    for o in run.tags.get("ablate.overrides", "").split():
         key, eq, value = o.partition("=")
         if eq and value.startswith("/"):
             path = Path(value).resolve()
@@ -34,13 +35,13 @@ def _report_command(root: str) -> str:
 
 def write_results(store, parent: str, path: Path, reports: Path, root: str = "runs") -> int:
     """docs/results.md from one sweep (its runs exported as a bundle first: the same path as a study's)."""
-    from ablate.sweep.bundle import export
+    from ablate.report.bundle import export
 
     bundle = export(store, [parent])
     if not bundle.finished():
         print(f"ablate-report: error: sweep {parent} has no finished runs", file=sys.stderr)
         return 2
-    run = store.client.get_run(parent)
+    run = tracking.get_run(store, parent)
     source = (f"`{_report_command(root)} --results {path}` from the sweep `{_command(run)}` (parent run `{parent}`, "
               f"wall time {_wall_minutes(run):.1f} min)")
     return _results(bundle, path, source, store)
@@ -67,9 +68,9 @@ def _results(bundle, path: Path, source: str, store) -> int:
     import shutil
     import tempfile
 
-    from ablate.sweep.claims import load_config, sesoi_table
-    from ablate.sweep.report import claims_file, render, write_files
-    from ablate.sweep.table import build
+    from ablate.report.claims import load_config, sesoi_table
+    from ablate.report.render import claims_file, render, write_files
+    from ablate.report.table import build
 
     rep = render(build(bundle.runs), bundle)
     figs = path.parent / "results"
@@ -119,7 +120,7 @@ def _results(bundle, path: Path, source: str, store) -> int:
 
 def _panels(store, rep, into: Path) -> dict[str, Path]:
     """Each variant's interpretability folder from the store, where the store has the run."""
-    from ablate.sweep.html import fetch
+    from ablate.report.html import fetch
 
     if store is None:
         return {}
@@ -131,14 +132,13 @@ def _panels(store, rep, into: Path) -> dict[str, Path]:
 
 
 def _wall_minutes(run) -> float:
-    end = run.info.end_time or run.info.start_time
-    return (end - run.info.start_time) / 60000
+    return run.wall_min
 
 
 def write_study(store, parents: list[str], path: Path, root: str = "runs", group: str = "recipe") -> int:
     """The table of one or more one-change sweeps over `group` (recipe: docs/recipe.md; shape: docs/shapes.md),
     their cells pooled (e.g. every lever on A, a few on F)."""
-    from ablate.sweep import recipe
+    from ablate.report import recipe
 
     cells: dict = {}
     for parent in parents:
@@ -150,9 +150,9 @@ def write_study(store, parents: list[str], path: Path, root: str = "runs", group
         return 2
     sweeps = []
     for parent in parents:
-        run = store.client.get_run(parent)
+        run = tracking.get_run(store, parent)
         sweeps.append(f"`{_command(run)}` (parent run `{parent}`, git commit "
-                      f"`{run.data.tags.get('ablate.git_commit', '?')}`)")
+                      f"`{run.tags.get('ablate.git_commit', '?')}`)")
     study = recipe.STUDIES[group]
     text = "\n".join([
         study.title, "",

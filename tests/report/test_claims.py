@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from ablate.sweep import claims as claims_mod
-from ablate.sweep.claims import (
+from ablate.report import claims as claims_mod
+from ablate.report.claims import (
     Claim,
     ClaimsConfig,
     Sesoi,
@@ -17,8 +17,8 @@ from ablate.sweep.claims import (
     power,
     seeds_needed,
 )
+from ablate.report.render import CLAIMS
 from ablate.sweep.decide import plan_round
-from ablate.sweep.report import CLAIMS
 from ablate.world import KINDS
 
 N = 200  # test scenes
