@@ -1,23 +1,31 @@
-# `make smoke` and `make test` work on a fresh machine: each creates the environment first if needed.
+# `make smoke` and `make test` work on a fresh machine: each creates the environment first if needed (`make smoke`
+# only what the smoke sweep needs; `make test` adds the dev extras: ruff, mypy, Ray, Playwright, ...).
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+DEV    := $(VENV)/.installed-dev
 
-.PHONY: env system-deps services smoke ui server lint test test-fast bench bench-launchers image base-image lock clean
+.PHONY: env dev system-deps services smoke ui server lint test test-fast bench bench-launchers image base-image lock clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -e .
 	touch $(STAMP)
+
+$(DEV): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(DEV)
 
 env: $(STAMP)
 
-# The main job: the smoke sweep of A-F on the embedded MLflow store under runs/, then its table.
+dev: $(DEV)
+
+# The main job: the smoke sweep of A-F on the embedded MLflow store under runs/; it ends with its table, its page's
+# path and the `make ui` address.
 smoke: env
 	$(BIN)/ablate-train experiment=smoke
-	$(BIN)/ablate-data show data=smoke --n 6 --out runs/preview/smoke.png
 
 # The MLflow UI over that store, on 127.0.0.1 only.
 ui: env
@@ -36,7 +44,7 @@ base-image:
 	bash scripts/base-image.sh
 
 # docker/constraints.txt: the image's packages pinned, resolved from pyproject.toml
-lock: env
+lock: dev
 	PY=$(BIN)/python bash scripts/lock.sh
 
 # What the tests drive for real: Chromium, PostgreSQL, SLURM (Debian packages, installed when missing),
@@ -48,7 +56,7 @@ services: system-deps
 	bash scripts/services.sh
 
 # static checks first: lint (ruff), types (mypy, on all of ablate/) and no import cycle
-lint: env
+lint: dev
 	$(BIN)/ruff check ablate tests benchmarks scripts
 	$(BIN)/mypy
 	$(BIN)/python scripts/import_cycles.py
@@ -60,7 +68,7 @@ test: lint services
 test-fast: lint
 	$(BIN)/python -m pytest -q
 
-bench: env
+bench: dev
 	$(BIN)/python benchmarks/world_data.py
 	$(BIN)/python benchmarks/models.py
 	$(BIN)/python benchmarks/settings.py --setting memory
@@ -69,7 +77,7 @@ bench: env
 	$(BIN)/python benchmarks/channels_last.py
 
 # Launchers and the tracking server need the engines: run as root, like `make test`.
-bench-launchers: env services
+bench-launchers: dev services
 	$(BIN)/python benchmarks/launchers.py
 
 clean:
