@@ -200,3 +200,53 @@ def model_config(variant: str, *overrides: str) -> ModelConfig:
     """The model of a variant as conf/ composes it (conf/variant/<variant>.yaml), with Hydra-style overrides:
     `model_config("F", "model/feature_net=debug", "model.z_dim=8")`."""
     return load([f"variant={variant}", *overrides]).model
+
+
+def run_label(overrides: list[str] | tuple[str, ...], varying: set[str] | None = None) -> tuple[str, str]:
+    """(label, short) of a job from its overrides: the variant, then what the overrides change from that variant's
+    preset (within the same experiment), group choices by their last name: ("B · attention=atrous", "B·atrous").
+    The seed, where a job writes (tracking, data root, ...) and settings that change no result are not named: the
+    seeds of one configuration share its label. varying: in a sweep, the keys it sweeps; what every job shares
+    (`trainer=smoke`, `data.train.n=8`) is the sweep's setting, in its parent's overrides, not a row's name."""
+    from ablate.identity import NOT_IDENTITY
+
+    def key(o: str) -> str:
+        return o.partition("=")[0].lstrip("+~")
+
+    preset = [o for o in overrides if key(o) in ("variant", "experiment")]
+    rest = [o for o in overrides if key(o) not in ("variant", "experiment", "seed") and not key(o).startswith("hydra")
+            and not any(key(o) == n or key(o).startswith(n + ".") for n in NOT_IDENTITY)
+            and (varying is None or key(o) in varying)]
+    variant = next((o.partition("=")[2] for o in preset if key(o) == "variant"), "custom")
+    if not rest:
+        return variant, variant
+    from hydra.core.global_hydra import GlobalHydra
+
+    try:
+        if GlobalHydra.instance().is_initialized():  # inside ablate-train: Hydra's own search path is conf/
+            base = compose(config_name="config", overrides=preset, return_hydra_config=True)
+        else:
+            with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+                base = compose(config_name="config", overrides=preset, return_hydra_config=True)
+    except (OmegaConfBaseException, HydraException):
+        base = None
+    choices = dict(base.hydra.runtime.choices) if base is not None else {}
+    long, short = [], []
+    for o in rest:
+        k, v = key(o), o.partition("=")[2]
+        if k in choices or "/" in k:
+            if str(choices.get(k)) != v:
+                long.append(f"{k.rsplit('/', 1)[-1]}={v}")
+                short.append(v)
+            continue
+        was = OmegaConf.select(base, k, default=None) if base is not None else None
+        try:
+            same = was is not None and yaml.safe_load(v) == was
+        except yaml.YAMLError:
+            same = False
+        if not same:
+            long.append(f"{k}={v}")
+            short.append(f"{k.rsplit('.', 1)[-1]}={v}")
+    if not long:
+        return variant, variant
+    return f"{variant} · {' '.join(long)}", "·".join([variant, *short])

@@ -22,6 +22,7 @@ NOT_IDENTITY = (*LOCATIONS, "tracking", "data.workers", "force", "resume", "reus
 COMPUTING = ("world", "raster", "data", "nn", "models", "interpret", "drive", "losses.py", "metrics.py", "engine.py",
              "evaluation.py", "checkpoint.py", "recipe.py")
 PARENT_ENV = "ABLATE_PARENT_RUN_ID"
+SWEPT_ENV = "ABLATE_SWEPT_KEYS"  # the keys a sweep's command line sweeps (`model/attention=atrous,local`), for its jobs
 
 
 def config_hash(resolved: dict[str, Any]) -> str:

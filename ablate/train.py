@@ -29,8 +29,8 @@ from omegaconf import DictConfig, OmegaConf
 
 import ablate.sweep.launchers  # the ablate_jobs resolver of hydra/launcher=local, its warnings filter, the job count
 from ablate import tracking
-from ablate.config import CONF_DIR, ConfigError, container, load, to_object
-from ablate.identity import PARENT_ENV, code_digest, config_hash, config_key, flatten, git_commit
+from ablate.config import CONF_DIR, ConfigError, container, load, run_label, to_object
+from ablate.identity import PARENT_ENV, SWEPT_ENV, code_digest, config_hash, config_key, flatten, git_commit
 from ablate.preflight import expand, preflight
 from ablate.report.samples import SAMPLES_FILE, write_samples
 from ablate.sweep.callbacks import JOB_STATUS
@@ -68,10 +68,14 @@ def _run_job(cfg: DictConfig, started: float) -> dict[str, float] | None:
         out_dir = Path(share(str(out_dir)))  # every rank uses rank 0's folder: one snapshot, one run id
     store = tracking.open_store(app.tracking) if rank == 0 else None  # only rank 0 talks to MLflow and writes files
     parent = _parent(hc) if hc.mode == RunMode.MULTIRUN else None
-    tags = {"ablate.variant": choices.get("variant", "custom"), "ablate.seed": str(app.seed), "ablate.config_hash": chash,
-            "ablate.config_key": config_key(resolved),
+    varying = None
+    if hc.mode == RunMode.MULTIRUN:  # what the sweep varies: its command line's sweeps and its experiment's params
+        varying = set(filter(None, os.environ.get(SWEPT_ENV, "").split(","))) | set(hc.sweeper.get("params") or {})
+    label, short = run_label(list(hc.overrides.task), varying)  # "B · attention=atrous": a row, a claim's side
+    tags = {"ablate.variant": choices.get("variant", "custom"), "ablate.label": label, "ablate.seed": str(app.seed),
+            "ablate.config_hash": chash, "ablate.config_key": config_key(resolved),
             "ablate.git_commit": COMMIT, "ablate.code_digest": CODE, **{f"ablate.choice.{k}": v for k, v in choices.items()}}
-    name = f"{choices.get('variant', 'custom')}-seed{app.seed}"
+    name = f"{short}-seed{app.seed}"
     run_file = out_dir / "mlflow_run_id"  # a requeued or restarted job finds its run here and resumes it
     plan: Plan = Train()
     if rank == 0:
@@ -313,6 +317,7 @@ def main() -> None:
         print((__doc__ or "").strip() + "\n\nHydra's own help follows.\n")
     if not any(a in ("--help", "-h", "--cfg", "-c", "--info", "--hydra-help") for a in argv):
         preflight(argv)
+        os.environ[SWEPT_ENV] = ",".join(sorted({v[0].partition("=")[0].lstrip("+~") for v in expand(argv)[2] if v}))
     try:
         with sigterm_interrupts():
             _app()

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ablate.fs import atomic_write
+from ablate.report.table import label_of
 
 VERSION = 1
 
@@ -68,7 +69,7 @@ class Bundle:
         for r in self.finished():
             if r["config_hash"] not in self.samples or r["seed"] is None:
                 continue
-            label = r["variant"]
+            label = label_of(r)
             if keys.setdefault(label, r["config_key"]) != r["config_key"]:
                 raise ValueError(f"results bundle: two configurations are labelled {label} (config keys "
                                  f"{keys[label]} and {r['config_key']}); the claims pair one configuration per label")
@@ -79,7 +80,7 @@ class Bundle:
         """The mean CPU-minutes (wall time x threads) of one finished run per label."""
         per: dict[str, list[float]] = {}
         for r in self.finished():
-            per.setdefault(r["variant"], []).append((r["end_ms"] - r["start_ms"]) / 60000 * r["threads"])
+            per.setdefault(label_of(r), []).append((r["end_ms"] - r["start_ms"]) / 60000 * r["threads"])
         return {k: float(np.mean(v)) for k, v in per.items()}
 
 
@@ -158,7 +159,7 @@ def export(store, parents: list[str]) -> Bundle:
                 if resolved is not None and config_hash(resolved) != chash:
                     raise ValueError(f"run {rec['source_id']}'s config.yaml does not hash to its ablate.config_hash")
                 key = config_key(resolved) if resolved is not None else chash
-            r = {**{k: rec[k] for k in ("name", "variant", "status", "error", "metrics")},
+            r = {**{k: rec[k] for k in ("name", "variant", "status", "error", "metrics")}, "label": label_of(rec),
                  "seed": None if rec["seed"] is None else int(rec["seed"]), "run_id": rec["source_id"],
                  "source_id": rec["source_id"], "config_hash": chash, "config_key": key,
                  "commit": tags.get("ablate.git_commit", "unknown"), "code": tracking.run_code(tags) or "unknown",

@@ -12,7 +12,7 @@ from ablate.report.render import render, write_files, write_report
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ablate.tracking import TrackingConfig, TrackingError, latest_sweep, open_store
+    from ablate.tracking import TrackingConfig, TrackingError, get_run, latest_sweep, open_store
 
     ap = argparse.ArgumentParser(prog="ablate-report", description="The comparison table of a sweep.")
     ap.add_argument("--parent", action="append", help="the sweep's parent run id (default: the latest sweep); "
@@ -38,6 +38,9 @@ def main(argv: list[str] | None = None) -> int:
                     "experiment=variance`, exported with --export-bundle) from --bundle to PATH")
     ap.add_argument("--export-bundle", metavar="FOLDER", help="write the sweep's results bundle (every run's identity, "
                     "times, metrics and per-sample test metrics: a few MB to commit) to FOLDER")
+    ap.add_argument("--columns", metavar="LIST", help="the Markdown's and the LaTeX's columns, comma-separated metric "
+                    "keys (`ade,fde,collision_m2,entropy_norm`; `test.` optional), or `all`; default: the compact set "
+                    "(ablate.report.render.COMPACT); the CSV keeps every column")
     ap.add_argument("--html", action="store_true", help="also write the sweep's page (index.html: tables, galleries, "
                     "counterfactuals, failure cases); a sweep writes it when it ends")
     args = ap.parse_args(argv)
@@ -46,6 +49,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         store = open_store(TrackingConfig(uri=args.uri, root=args.root, experiment=args.experiment))
         parents = args.parent or []
+        for p in parents:  # before anything is written: a training run's id is no sweep, and gets nothing logged
+            role = get_run(store, p).tags.get("ablate.role")
+            if role != "sweep":
+                raise TrackingError(f"run {p} is not a sweep's parent run ({'a training run' if role is None else role}); "
+                                    "give the parent's id (the sweep's row in the MLflow UI), or leave --parent out "
+                                    "for the latest sweep")
         parent = parents[0] if parents else None
         if parent is None:
             parent = latest_sweep(store)
@@ -64,8 +73,8 @@ def main(argv: list[str] | None = None) -> int:
             save(b, Path(args.export_bundle))
             print(f"written: {args.export_bundle}/ ({len(b.runs)} runs of sweep {parent})")
             return 0
-        rep = write_report(store, parent, Path(args.root) / "reports", html=args.html)
-    except TrackingError as err:
+        rep = write_report(store, parent, Path(args.root) / "reports", html=args.html, names=args.columns)
+    except (TrackingError, ValueError) as err:
         print(f"ablate-report: error: {err}", file=sys.stderr)
         return 2
     if args.claims:
@@ -95,7 +104,7 @@ def _from_bundle(args) -> int:
             except TrackingError as err:
                 print(f"ablate-report: no store for the panels ({err})", file=sys.stderr)
             return write_results_bundle(b, Path(args.bundle[0]), Path(args.results), store)
-        rep = render(build(b.runs), b, args.any_code)
+        rep = render(build(b.runs), b, args.any_code, args.columns)
     except (ValueError, FileNotFoundError) as err:
         print(f"ablate-report: error: {err}", file=sys.stderr)
         return 2

@@ -70,7 +70,7 @@ def _results(bundle, path: Path, source: str, store) -> int:
 
     from ablate.report.claims import load_config, sesoi_table
     from ablate.report.render import claims_file, render, write_files
-    from ablate.report.table import build
+    from ablate.report.table import build, slug
 
     rep = render(build(bundle.runs), bundle)
     figs = path.parent / "results"
@@ -83,8 +83,8 @@ def _results(bundle, path: Path, source: str, store) -> int:
         shutil.copy(rep.paths["png"], figs / "fig6.png")
         for v, folder in sorted(_panels(store, rep, Path(tmp)).items()):
             if (folder / "gallery.png").exists():
-                shutil.copy(folder / "gallery.png", figs / f"panel-{v}.png")
-                panels.append(f"**{v}**\n\n![panel of {v}](results/panel-{v}.png)")
+                shutil.copy(folder / "gallery.png", figs / f"panel-{slug(v)}.png")
+                panels.append(f"**{v}**\n\n![panel of {v}](results/panel-{slug(v)}.png)")
     finished = bundle.finished()
     hashes = sorted({r["config_hash"] for r in finished})
     commits = sorted({r["commit"][:12] + ("-dirty" if r["commit"].endswith("-dirty") else "") for r in finished})

@@ -16,15 +16,21 @@ import cv2
 import numpy as np
 
 from ablate import tracking
-from ablate.report.table import METRICS, Report, best, by_kind, closed_loop, columns, diagnostics
+from ablate.report.table import METRICS, Report, best, by_kind, closed_loop, diagnostics
 
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 1.5em; color: #222; }
 h1 { font-size: 1.4em; } h2 { font-size: 1.15em; margin-top: 1.8em; border-bottom: 1px solid #ccc; }
-table { border-collapse: collapse; font-size: 0.85em; margin: 0.5em 0; }
-td, th { border: 1px solid #ddd; padding: 3px 6px; text-align: center; vertical-align: top; }
+body { max-width: 1340px; }
+table { border-collapse: collapse; font-size: 0.85em; margin: 0.5em 0; max-width: 100%; }
+td, th { border: 1px solid #ddd; padding: 3px 6px; text-align: center; vertical-align: top; overflow-wrap: anywhere; }
 th { background: #f3f3f3; } td.best { font-weight: bold; background: #eef6ee; }
-img { display: block; } .row { display: flex; flex-wrap: wrap; gap: 6px; align-items: flex-start; }
+table.gallery { table-layout: fixed; width: 100%; } table.gallery img { width: 100%; height: auto; }
+img { display: block; max-width: 100%; height: auto; }
+.row { display: flex; flex-wrap: wrap; gap: 6px; align-items: flex-start; }
+figure { margin: 0 0 10px 0; } figure figcaption { font-size: 0.8em; color: #555; }
+.strip { display: flex; flex-wrap: wrap; gap: 6px; align-items: flex-start; }
+details > summary { cursor: pointer; font-weight: 600; margin: 0.6em 0; }
 .note { color: #555; font-size: 0.85em; }
 """
 
@@ -45,18 +51,18 @@ def _img(path: Path, alt: str, width: int | None = None) -> str:
     return f'<img src="{_uri(path)}" alt="{html.escape(alt)}"{w}>'
 
 
-def _table(rep: Report) -> str:
-    cols = columns(rep)
+def _table(rep: Report, names=None) -> str:
+    """The comparison table: the report's cells (render.cell), the best cell shaded."""
+    from ablate.report.render import cell, pick, seeds
+
+    cols = pick(rep, names)
     head = "".join(f"<th>{html.escape(METRICS[k][0])}</th>" for k in cols)
     rows = []
-    for v, cells in sorted(rep.rows.items()):
-        tds = []
-        for k in cols:
-            c = cells[k]
-            text = (f"{c.mean:.3f} ± {c.std:.3f}" if c.n > 1 else f"{c.mean:.3f}") if c.n else "–"
-            tds.append(f'<td class="best">{text}</td>' if v in best(rep, k) else f"<td>{text}</td>")
-        rows.append(f"<tr><th>{v}</th><td>{max((c.n for c in cells.values()), default=0)}</td>{''.join(tds)}</tr>")
-    return f"<table><tr><th>variant</th><th>n</th>{head}</tr>{''.join(rows)}</table>"
+    for v in sorted(rep.rows):
+        tds = "".join(f'<td class="best">{cell(rep, v, k, "html", delta=False)}</td>' if v in best(rep, k)
+                      else f"<td>{cell(rep, v, k, 'html', delta=False)}</td>" for k in cols)
+        rows.append(f"<tr><th>{html.escape(v)}</th><td>{seeds(rep, v)}</td>{tds}</tr>")
+    return f"<table><tr><th>configuration</th><th>n</th>{head}</tr>{''.join(rows)}</table>"
 
 
 def markdown_html(md: str) -> str:
@@ -92,16 +98,16 @@ def fetch(store, rep: Report, into: Path, folder: str = "interpret") -> dict[str
 
     os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
     found: dict[str, Path] = {}
-    for r in sorted(rep.runs, key=lambda r: (r["variant"], str(r["seed"]))):
-        if r["status"] != "FINISHED" or r["variant"] in found:
+    for r in sorted(rep.runs, key=lambda r: (r["label"], str(r["seed"]))):
+        if r["status"] != "FINISHED" or r["label"] in found:
             continue
         if folder not in tracking.artifact_names(store, r["source_id"]):
             continue
-        dst = into / folder / r["variant"]
+        dst = into / folder / f"row{len(found)}"  # a label ("B · attention=atrous") is no folder name
         dst.mkdir(parents=True, exist_ok=True)
         got = tracking.fetch_artifact(store, r["source_id"], folder, dst)
         if got is not None:
-            found[r["variant"]] = got
+            found[r["label"]] = got
     return found
 
 
@@ -140,9 +146,9 @@ def _gallery(folders: dict[str, Path], key: str) -> str:
     head = "".join(f"<th>{html.escape(r['kind'])}<br>seed {r['seed']}</th>" for r in cols)
     rows = []
     for v, p in sorted(panels.items()):
-        tds = "".join(f"<td>{_img(folders[v] / r[key], f'{v} {r[key]}', 160)}</td>" for r in p)
-        rows.append(f"<tr><th>{v}</th>{tds}</tr>")
-    return f"<table><tr><th></th>{head}</tr>{''.join(rows)}</table>"
+        tds = "".join(f"<td>{_img(folders[v] / r[key], f'{v} {r[key]}')}</td>" for r in p)
+        rows.append(f"<tr><th>{html.escape(v)}</th>{tds}</tr>")
+    return f"<table class='gallery'><tr><th></th>{head}</tr>{''.join(rows)}</table>"
 
 
 def _section(folders: dict[str, Path], name: str, files) -> str:
@@ -153,25 +159,32 @@ def _section(folders: dict[str, Path], name: str, files) -> str:
         rows = json.loads((f / name).read_text())
         imgs = files(f, rows)
         if imgs:
-            parts.append(f"<h3>{v}</h3><div class='row'>{''.join(imgs)}</div>")
+            parts.append(f"<h3>{html.escape(v)}</h3><div class='row'>{''.join(imgs)}</div>")
     return "".join(parts) or '<p class="note">nothing to show.</p>'
 
 
+def _figure(f: Path, gif: str, strip: str, caption: str = "") -> str:
+    """A GIF beside its strip, both at their natural size (a strip stretched is a strip pixelated)."""
+    cap = f"<figcaption>{html.escape(caption)}</figcaption>" if caption else ""
+    return f"<figure><div class='strip'>{_img(f / gif, gif)}{_img(f / strip, strip)}</div>{cap}</figure>"
+
+
 def _episodes(f: Path, rows: list[dict]) -> list[str]:
-    return [_img(f / r["gif"], r["gif"]) + _img(f / r["png"], r["png"], 900) for r in rows]
+    return ["<div>" + "".join(_figure(f, r["gif"], r["png"]) for r in rows) + "</div>"]
 
 
 def _drives(f: Path, rows: list[dict]) -> list[str]:
     """The closed-loop strips, the drives that broke the most rules first."""
     rows = sorted(rows, key=lambda r: (-len(r["broke"]) - bool(r["ended"]), r["kind"]))
-    return [_img(f / r["gif"], r["gif"]) + _img(f / r["file"], r["file"], 900) for r in rows]
+    return ["<div>" + "".join(_figure(f, r["gif"], r["file"], f"{r['kind']}: " + (", ".join(r["broke"]) or "no rule broken")
+                                      + (f"; ended: {r['ended']}" if r["ended"] else "")) for r in rows) + "</div>"]
 
 
 def worst_drives(folders: dict[str, Path], n: int = 5) -> str:
     """Per variant, its n lowest-scoring closed-loop drives (from closed_loop/scenes.csv), as a Markdown table."""
     import csv
 
-    out = ["| variant | seed | kind | causes | ended | rules broken | progress | score |", "|---|---|---|---|---|---|---|---|"]
+    out = ["| configuration | seed | kind | causes | ended | rules broken | progress | score |", "|---|---|---|---|---|---|---|---|"]
     for v, f in sorted(folders.items()):
         if not (f / "scenes.csv").exists():
             continue
@@ -207,32 +220,37 @@ def write_html(store, rep: Report, parent_id: str, out: Path) -> Path:
         hist = histogram_chart(folders, tmp / "histogram.png")
         fig6 = rep.paths.get("png")
         failed = "".join(f"<li>{html.escape(r['name'])} ({r['status']}): {html.escape(r['error'][:300])}</li>" for r in rep.failed)
+        title = f"ablate: {parent.name or parent_id}"  # the sweep's name: its experiment (or "sweep") and its time
+        chart = rep.paths.get("chart")
         body = [
-            f"<h1>ablate sweep {html.escape(parent.name or parent_id)}</h1>",
+            f"<h1>{html.escape(title)}</h1>",
             f"<p class='note'>parent run {parent_id}; {len(rep.runs)} runs; computed by "
             f"{html.escape('; '.join(f'{v} {chr(44).join(cs)}' for v, cs in sorted(rep.commits().items())) or '?')}; "
             f"overrides: {html.escape(parent.tags.get('ablate.overrides', ''))}</p>",
-            "<h2>Comparison (test split, mean ± std over seeds)</h2>", _table(rep),
+            "<h2>Comparison (test split, mean ± std over seeds)</h2>", _table(rep, rep.shown),
+            "<details><summary>Every column</summary>" + _table(rep, "all") + "</details>",
+            "<h2 id='claims'>Claims of the paper (and ours)</h2>",
+            markdown_html(rep.claims) if rep.claims else "<p class='note'>claims need two or more configurations.</p>",
+            "<h2>Fig. 6</h2>" + (_img(fig6, "fig6") if fig6 and fig6.exists() else "<p class='note'>no finished runs.</p>"),
+            ("<details><summary>Every column as a chart</summary>" + _img(chart, "chart") + "</details>")
+            if chart and chart.exists() else "",
+            "<h2>Attention weights</h2>" + (_img(hist, "histogram") if hist else "<p class='note'>no attention maps.</p>"),
+            "<h2>Attention on the panel (the same scenes for every configuration)</h2>",
+            "<p class='note'>white: the 50 % and 90 % attention-mass contours; cyan: the expert's true cause; "
+            "green dots: the expert's plan; red dots: the model's.</p>", _gallery(folders, "file"),
+            "<h2>Object branch attention</h2>", _gallery(folders, "object_file"),
             "<h2>Why a driver is wrong: decoders, speed, top-1 per step</h2>",
             markdown_html(diagnostics(rep)) if rep.diagnostics else "<p class='note'>no diagnostics.</p>",
             "<h2>Per scenario kind: ADE / CV, and attention on the true cause (lift (hit rate))</h2>",
             markdown_html(by_kind(rep)) if rep.kinds else "<p class='note'>no per-kind metrics.</p>",
-            "<h2>Closed loop: each variant drives the test scenes, the world reacts</h2>",
+            "<h2>Closed loop: each configuration drives the test scenes, the world reacts</h2>",
             markdown_html(closed_loop(rep)) if rep.closed else "<p class='note'>no closed-loop drives (closed_loop.enabled).</p>",
-            "<p class='note'>the panel scene of each kind driven by each attention variant, the most rules broken "
-            "first: attention over the input rendered from the simulated state, cyan: what binds the expert at that "
-            "step, red: where the ego then went, green: the expert's own drive.</p>",
-            _section(driven, "drives.json", _drives),
             "<h3>The worst drives (lowest score first)</h3>",
             markdown_html(worst) if (worst := worst_drives(driven)) else "<p class='note'>no closed-loop drives.</p>",
-            "<h2>Claims of the paper (and ours)</h2>",
-            markdown_html(rep.claims) if rep.claims else "<p class='note'>claims need two or more variants.</p>",
-            "<h2>Fig. 6</h2>" + (_img(fig6, "fig6") if fig6 and fig6.exists() else "<p class='note'>no finished runs.</p>"),
-            "<h2>Attention weights</h2>" + (_img(hist, "histogram") if hist else "<p class='note'>no attention maps.</p>"),
-            "<h2>Attention on the panel (the same scenes for every variant)</h2>",
-            "<p class='note'>white: the 50 % and 90 % attention-mass contours; cyan: the expert's true cause; "
-            "green dots: the expert's plan; red dots: the model's.</p>", _gallery(folders, "file"),
-            "<h2>Object branch attention</h2>", _gallery(folders, "object_file"),
+            "<details><summary>The drives: the panel scene of each kind, the most rules broken first</summary>"
+            "<p class='note'>attention over the input rendered from the simulated state, cyan: what binds the expert "
+            "at that step, red: where the ego then went, green: the expert's own drive.</p>"
+            + _section(driven, "drives.json", _drives) + "</details>",
             "<h2>Attention over time</h2>", _section(folders, "episodes.json", _episodes),
             "<h2>Counterfactual pairs: the scene, and the scene without its cause</h2>",
             _section(folders, "counterfactual.json", _pairs),
@@ -240,7 +258,7 @@ def write_html(store, rep: Report, parent_id: str, out: Path) -> Path:
         ]
         if failed:
             body.append(f"<h2>Failed runs</h2><ul>{failed}</ul>")
-        page = (f"<!doctype html><html lang='en'><head><meta charset='utf-8'><link rel='icon' href='data:,'><title>ablate sweep {parent_id}</title>"
+        page = (f"<!doctype html><html lang='en'><head><meta charset='utf-8'><link rel='icon' href='data:,'><title>{html.escape(title)}</title>"
                 f"<style>{STYLE}</style></head><body>{''.join(body)}</body></html>")
         (tmp / "index.html").write_text(page)
         final = out / "index.html"

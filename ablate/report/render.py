@@ -1,5 +1,6 @@
-"""The comparison table of a sweep: per variant, mean +- std and a 95 % interval over seeds, the delta
-against A, the best value per column marked; Markdown, CSV, LaTeX and a Fig.-6-style bar chart."""
+"""The comparison table of a sweep: per configuration, mean +- std and a 95 % interval over seeds, the delta
+against A (or the first row), the best value per column marked; Markdown, CSV, booktabs LaTeX, the paper's Fig. 6
+and a chart of every column."""
 
 from __future__ import annotations
 
@@ -9,30 +10,79 @@ import math
 from pathlib import Path
 
 from ablate import tracking
-from ablate.report.table import METRICS, Report, best, by_kind, closed_loop, collect, columns, diagnostics
+from ablate.report.table import (
+    METRICS,
+    Report,
+    best,
+    by_kind,
+    closed_loop,
+    collect,
+    columns,
+    diagnostics,
+    label_of,
+    slug,
+)
+
+# the compact default of the Markdown, the LaTeX and the Fig. 6 columns: the paper's headline metrics, ours beside
+# them; `ablate-report --columns all` (or any list) chooses others; the CSV and the page's full table keep them all
+COMPACT = ("test.ade", "test.ade_ratio", "test.fde", "test.collision_m2", "closed_loop.score", "test.entropy_norm",
+           "test.cause_lift")
+FIG6 = ("test.ade", "test.fde", "test.collision_m2", "test.entropy_norm")  # the paper's Fig. 6, in its order
 
 
-def markdown(rep: Report) -> str:
-    cols = columns(rep)
-    out = ["| variant | n | " + " | ".join(METRICS[k][0] for k in cols) + " |", "|---|---|" + "---|" * len(cols)]
-    base = rep.rows.get("A")
-    for v, cells in sorted(rep.rows.items()):
-        parts = []
-        for k in cols:
-            c = cells[k]
-            if not c.n:
-                parts.append("–")
-                continue
-            s = f"{c.mean:.3f} ± {c.std:.3f}" if c.n > 1 else f"{c.mean:.3f}"  # one seed has no spread
-            if base is not None and v != "A" and base[k].n:
-                s += f" (Δ {c.mean - base[k].mean:+.3f})"
-            parts.append(f"**{s}**" if v in best(rep, k) else s)
-        n = max((c.n for c in cells.values()), default=0)
-        out.append(f"| {v} | {n} | " + " | ".join(parts) + " |")
+def pick(rep: Report, names: list[str] | tuple[str, ...] | str | None = None) -> list[str]:
+    """The table's columns: `names` (metric keys, `test.` optional; "all": every column with a value), else the
+    compact default; only columns some row has a value for. An unknown name raises, naming the known ones."""
+    have = columns(rep)
+    if names == "all":
+        return have
+    wanted = list(COMPACT if names is None else names.split(",") if isinstance(names, str) else names)
+    out = []
+    for n in (n.strip() for n in wanted if n.strip()):
+        k = n if n in METRICS else f"test.{n}"
+        if k not in METRICS:
+            raise ValueError(f"no column {n!r}; known: {', '.join(m.removeprefix('test.') for m in METRICS)} (or all)")
+        out.append(k)
+    return [k for k in out if k in have]
+
+
+def cell(rep: Report, row: str, k: str, style: str = "md", delta: bool = True) -> str:
+    """One table cell, the same for Markdown, LaTeX and HTML: mean ± std over seeds (the mean alone for one seed),
+    the Δ against the base row (Markdown), the best bold; "–" where the row has no value (a variant without
+    attention)."""
+    c = rep.rows[row][k]
+    if not c.n:
+        return "--" if style == "latex" else "–"
+    pm = r" $\pm$ " if style == "latex" else " ± "
+    text = f"{c.mean:.3f}{pm}{c.std:.3f}" if c.n > 1 else f"{c.mean:.3f}"
+    base = rep.base
+    if delta and style == "md" and base is not None and row != base and rep.rows[base][k].n:
+        text += f" (Δ {c.mean - rep.rows[base][k].mean:+.3f})"
+    if row in best(rep, k):
+        text = {"md": f"**{text}**", "latex": f"\\textbf{{{text}}}", "html": f"<b>{text}</b>"}[style]
+    return text
+
+
+def seeds(rep: Report, row: str) -> int:
+    return max((c.n for c in rep.rows[row].values()), default=0)
+
+
+def caption(rep: Report) -> str:
+    base = rep.base
+    against = "A" if base == "A" else f"{base}, the first row: the table has no A"
+    return f"mean ± std over seeds (Δ against {against}); bold: the best per column; 95 % intervals in the CSV. "
+
+
+def markdown(rep: Report, names=None) -> str:
+    cols = pick(rep, names)
+    out = ["| configuration | n | " + " | ".join(METRICS[k][0] for k in cols) + " |", "|---|---|" + "---|" * len(cols)]
+    for v in sorted(rep.rows):
+        out.append(f"| {v} | {seeds(rep, v)} | " + " | ".join(cell(rep, v, k) for k in cols) + " |")
     text = "\n".join(out)
-    text += "\n\nmean ± std over seeds (Δ against A); bold: the best per column; 95 % intervals in the CSV. "
+    text += "\n\n" + caption(rep)
     text += ("ADE / CV: against constant velocity on the same samples; decision: samples where the expert's plan "
-             "departs from constant velocity by more than 1 m, rest: the others.")
+             "departs from constant velocity by more than 1 m, rest: the others. Every column: the CSV, the page, "
+             "`ablate-report --columns all`.")
     commits = rep.commits()
     if commits:
         same = {c for cs in commits.values() for c in cs}
@@ -52,62 +102,83 @@ def markdown(rep: Report) -> str:
 
 
 def to_csv(rep: Report) -> str:
+    """Every cell of every table: mean, std, the 95 % interval, the Δ against the base row (named), the best."""
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["variant", "metric", "n", "mean", "std", "ci95", "delta_vs_A", "best"])
+    w.writerow(["config", "metric", "n", "mean", "std", "ci95", "delta", "delta_against", "best"])
+    base = rep.base
     for v, cells in sorted(rep.rows.items()):
         for k in columns(rep):
-            c, base = cells[k], rep.rows.get("A", {}).get(k)
-            delta = c.mean - base.mean if base is not None and base.n and c.n else float("nan")
-            w.writerow([v, k, c.n, c.mean, c.std, c.ci95, delta, int(v in best(rep, k))])
+            c, b = cells[k], rep.rows[base][k] if base is not None else None
+            delta = c.mean - b.mean if b is not None and b.n and c.n else float("nan")
+            w.writerow([v, k, c.n, c.mean, c.std, c.ci95, delta, base, int(v in best(rep, k))])
     for group in (rep.kinds, rep.diagnostics, {w: {f"closed_loop.{k}": c for k, c in cells.items()} for w, cells in rep.closed.items()}):
         for v, cells in sorted(group.items()):
             for k, c in sorted(cells.items()):
-                w.writerow([v, k, c.n, c.mean, c.std, c.ci95, float("nan"), 0])
+                w.writerow([v, k, c.n, c.mean, c.std, c.ci95, float("nan"), "", 0])
     return buf.getvalue()
 
 
-def to_latex(rep: Report) -> str:
-    cols = columns(rep)
-    esc = lambda s: s.replace("%", r"\%").replace("α", r"$\alpha$").replace("²", r"$^2$").replace("±", r"$\pm$")
+def _tex(s: str) -> str:
+    return (s.replace("%", r"\%").replace("α", r"$\alpha$").replace("²", r"$^2$").replace("±", r"$\pm$")
+            .replace("·", r"$\cdot$").replace("_", r"\_"))
+
+
+def to_latex(rep: Report, names=None) -> str:
+    """A booktabs table (\\usepackage{booktabs}): the compact columns (or `names`), mean ± std, the best bold."""
+    cols = pick(rep, names)
     lines = [r"\begin{tabular}{l" + "c" * len(cols) + "}", r"\toprule",
-             "Model & " + " & ".join(esc(METRICS[k][0]) for k in cols) + r" \\", r"\midrule"]
-    for v, cells in sorted(rep.rows.items()):
-        vals = []
-        for k in cols:
-            c = cells[k]
-            s = (f"{c.mean:.3f} $\\pm$ {c.std:.3f}" if c.n > 1 else f"{c.mean:.3f}") if c.n else "--"
-            vals.append(f"\\textbf{{{s}}}" if v in best(rep, k) else s)
-        lines.append(f"{v} & " + " & ".join(vals) + r" \\")
+             "Model & " + " & ".join(_tex(METRICS[k][0]) for k in cols) + r" \\", r"\midrule"]
+    for v in sorted(rep.rows):
+        lines.append(f"{_tex(v)} & " + " & ".join(cell(rep, v, k, "latex") for k in cols) + r" \\")
     lines += [r"\bottomrule", r"\end{tabular}"]
     return "\n".join(lines) + "\n"
 
 
-def bar_chart(rep: Report, path: Path) -> Path:
+def _bars(rep: Report, cols: list[str], path: Path, ncols: int, width: float, height: float, colours: bool) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    cols = columns(rep)  # METRICS' order: the headline metrics (ADE, ADE / CV, FDE, collision) first
-    ncols = min(4, max(1, len(cols)))  # a grid that fits a page, not a strip of every panel
     nrows = math.ceil(max(1, len(cols)) / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(2.4 * ncols, 2.1 * nrows), squeeze=False)
-    variants = sorted(rep.rows)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(width * ncols, height * nrows), squeeze=False)
+    rows = sorted(rep.rows)
+    palette = plt.get_cmap("tab10")
     for i, ax in enumerate(axes.flat):
         if i >= len(cols):
             ax.set_axis_off()
             continue
         k = cols[i]
-        means = [rep.rows[v][k].mean if rep.rows[v][k].n else 0.0 for v in variants]
-        stds = [rep.rows[v][k].std for v in variants]
-        ax.bar(variants, means, yerr=stds, capsize=3, color="#4c72b0")
+        cells = [rep.rows[v][k] for v in rows]
+        x = list(range(len(rows)))
+        means = [c.mean if c.n else 0.0 for c in cells]
+        err = [c.ci95 if c.n > 1 else 0.0 for c in cells]  # the 95 % interval over seeds; none for one seed
+        ax.bar(x, means, yerr=err, capsize=3, color=[palette(j % 10) if colours else "#4c72b0" for j in x])
+        top = max([m + e for m, e in zip(means, err) if m] or [1.0])
+        for j, c in zip(x, cells):
+            if not c.n:  # a variant without attention: no bar that reads as 0
+                ax.text(j, top * 0.02, "n/a", ha="center", va="bottom", fontsize=7, color="#666")
+        ax.set_xticks(x, rows, rotation=30 if max(map(len, rows)) > 2 else 0, ha="right" if max(map(len, rows)) > 2 else "center")
         ax.set_title(METRICS[k][0], fontsize=8)
         ax.tick_params(labelsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def fig6(rep: Report, path: Path) -> Path:
+    """The paper's Fig. 6: ADE, FDE, collision and attention entropy side by side, one colour per configuration,
+    error bars the 95 % interval over seeds, "n/a" where a configuration has no attention."""
+    cols = [k for k in FIG6 if k in METRICS]
+    return _bars(rep, cols, path, ncols=len(cols), width=2.6, height=2.4, colours=True)
+
+
+def bar_chart(rep: Report, path: Path) -> Path:
+    """Every column of the table as a bar chart (beside Fig. 6)."""
+    cols = columns(rep)
+    return _bars(rep, cols, path, ncols=min(4, max(1, len(cols))), width=2.4, height=2.1, colours=True)
 
 
 CLAIMS = Path(__file__).resolve().parents[2] / "conf" / "claims" / "paper.yaml"
@@ -133,7 +204,7 @@ def claims(bundle, config: Path | None = None, any_code: bool = False):
     runs = bundle.by_label()
     if len(runs) < 2:
         return None
-    used = [r for r in bundle.finished() if r["variant"] in runs]
+    used = [r for r in bundle.finished() if label_of(r) in runs]
     codes = sorted({r.get("code", "unknown") for r in used})
     if len(codes) > 1 and not (any_code or bundle.study.get("any_code")):
         commits = sorted({r["commit"][:12] for r in used})
@@ -145,8 +216,8 @@ def claims(bundle, config: Path | None = None, any_code: bool = False):
                                 bundle.cpu_minutes())
 
 
-def render(rep: Report, bundle, any_code: bool = False) -> Report:
-    """The claims and the Markdown of a table model, from the bundle of its runs."""
+def render(rep: Report, bundle, any_code: bool = False, names=None) -> Report:
+    """The claims and the Markdown of a table model, from the bundle of its runs; `names`: its columns (`pick`)."""
     from ablate.report import claims as claims_md
     from ablate.report.bundle import study_note
 
@@ -156,31 +227,37 @@ def render(rep: Report, bundle, any_code: bool = False) -> Report:
         rep.claims, verdicts = f"Not computed: {err}.", None
     if verdicts is not None:
         rep.claims = claims_md.markdown(verdicts[1], verdicts[0], study_note(bundle))
-    rep.markdown = markdown(rep)
+    rep.shown = names
+    rep.markdown = markdown(rep, names)
     return rep
 
 
 def write_files(rep: Report, out: Path) -> Report:
-    """report.md, claims.md, report.csv, report.tex and fig6.png under `out`."""
+    """report.md, claims.md, report.csv, report.tex (booktabs), fig6.png (the paper's layout) and chart.png (every
+    column) under `out`; the Markdown's and the LaTeX's columns are the report's (`render`'s names)."""
     out.mkdir(parents=True, exist_ok=True)
-    rep.paths = {"md": out / "report.md", "csv": out / "report.csv", "tex": out / "report.tex", "png": out / "fig6.png"}
+    rep.paths = {"md": out / "report.md", "csv": out / "report.csv", "tex": out / "report.tex", "png": out / "fig6.png",
+                 "chart": out / "chart.png"}
     rep.paths["md"].write_text(rep.markdown + "\n")
     if rep.claims:
         rep.paths["claims"] = out / "claims.md"
         rep.paths["claims"].write_text(rep.claims + "\n")
     rep.paths["csv"].write_text(to_csv(rep))
-    rep.paths["tex"].write_text(to_latex(rep))
+    rep.paths["tex"].write_text(to_latex(rep, rep.shown))
     if rep.rows:
-        bar_chart(rep, rep.paths["png"])
+        fig6(rep, rep.paths["png"])
+        bar_chart(rep, rep.paths["chart"])
     return rep
 
 
-def write_report(store, parent_id: str, out_root: Path, html: bool = True) -> Report:
+def write_report(store, parent_id: str, out_root: Path, html: bool = True, names=None) -> Report:
     """Collect, format, write under out_root/<parent>/ (with the HTML page unless html=False) and log to
-    the parent run's report/."""
+    the parent run's report/; `names`: the Markdown's and the LaTeX's columns (`pick`)."""
     from ablate.report.bundle import export
 
-    rep = render(collect(store, parent_id), export(store, [parent_id]))
+    rep = collect(store, parent_id)
+    pick(rep, names)  # an unknown column fails before anything is written
+    rep = render(rep, export(store, [parent_id]), names=names)
     out = Path(out_root).absolute() / parent_id
     write_files(rep, out)
     if html:
@@ -191,5 +268,12 @@ def write_report(store, parent_id: str, out_root: Path, html: bool = True) -> Re
         t0 = time.perf_counter()
         rep.paths["html"] = write_html(store, rep, parent_id, out)
         tracking.add_to_run(store, parent_id, {"time.report_html_s": time.perf_counter() - t0})
+    tracking.add_to_run(store, parent_id, headline(rep))
     tracking.add_to_run(store, parent_id, files=[p for p in rep.paths.values() if p.exists()], folder="report")
     return rep
+
+
+def headline(rep: Report) -> dict[str, float]:
+    """The parent run's metrics: per configuration, the mean over seeds of each compact column
+    (`B-attention-atrous/test.ade`), so that the MLflow UI's runs table and compare view show the sweep's table."""
+    return {f"{slug(v)}/{k}": cells[k].mean for v, cells in rep.rows.items() for k in pick(rep) if cells[k].n}

@@ -96,14 +96,20 @@ class Cell:
 
 @dataclass
 class Report:
-    rows: dict[str, dict[str, Cell]]  # variant -> metric -> cell
-    runs: list[dict]  # every child run: name, variant, seed, status
-    kinds: dict[str, dict[str, Cell]] = field(default_factory=dict)  # variant -> "test.cause_lift.<kind>" -> cell
-    diagnostics: dict[str, dict[str, Cell]] = field(default_factory=dict)  # variant -> DIAGNOSTICS key -> cell
-    closed: dict[str, dict[str, Cell]] = field(default_factory=dict)  # variant or reference -> CLOSED_LOOP key -> cell
+    rows: dict[str, dict[str, Cell]]  # row label (a configuration: "B", "B · attention=atrous") -> metric -> cell
+    runs: list[dict]  # every child run: name, label, variant, seed, status
+    kinds: dict[str, dict[str, Cell]] = field(default_factory=dict)  # label -> "test.cause_lift.<kind>" -> cell
+    diagnostics: dict[str, dict[str, Cell]] = field(default_factory=dict)  # label -> DIAGNOSTICS key -> cell
+    closed: dict[str, dict[str, Cell]] = field(default_factory=dict)  # label or reference -> CLOSED_LOOP key -> cell
     claims: str = ""  # the claims table (Markdown), when the sweep has the variants and their samples
     markdown: str = ""
     paths: dict[str, Path] = field(default_factory=dict)
+    shown: list[str] | str | None = None  # the Markdown's and the LaTeX's columns (None: the compact default)
+
+    @property
+    def base(self) -> str | None:
+        """The row the Δ is taken against: A's preset when the table has it, else the first row."""
+        return "A" if "A" in self.rows else next(iter(sorted(self.rows)), None)
 
     @property
     def failed(self) -> list[dict]:
@@ -114,13 +120,14 @@ class Report:
         out: dict[str, set[str]] = {}
         for r in self.runs:
             if r["status"] == "FINISHED":
-                out.setdefault(r["variant"], set()).add(r.get("commit", "unknown")[:12])
+                out.setdefault(r["label"], set()).add(r.get("commit", "unknown")[:12])
         return {k: sorted(v) for k, v in out.items()}
 
 
 def sweep_records(store, parent_id: str) -> list[dict]:
     """Every child run of a sweep as a plain record: name, variant, seed, status, ids, error, metrics, tags."""
-    return [{"name": r.name, "variant": r.tags.get("ablate.variant", "?"), "seed": r.tags.get("ablate.seed"),
+    return [{"name": r.name, "variant": r.tags.get("ablate.variant", "?"), "label": r.tags.get("ablate.label", ""),
+             "seed": r.tags.get("ablate.seed"),
              "status": r.status, "run_id": r.run_id, "error": r.tags.get("ablate.error", ""),
              "source_id": r.tags.get("ablate.reused_run", r.run_id), "metrics": dict(r.metrics),
              "tags": {k: v for k, v in r.tags.items() if k.startswith("ablate.")}} for r in tracking.sweep_children(store, parent_id)]
@@ -130,16 +137,37 @@ def collect(store, parent_id: str) -> Report:
     return build(sweep_records(store, parent_id))
 
 
+def slug(label: str) -> str:
+    """A row label as a file name: "B · attention=atrous" -> "B-attention-atrous"."""
+    return re.sub(r"[^A-Za-z0-9_.]+", "-", label).strip("-") or "row"
+
+
+def label_of(r: dict) -> str:
+    """A run record's row: its configuration's label (the bare variant for its preset, and for runs from before
+    labels were tagged)."""
+    return r.get("label") or r["variant"]
+
+
+def labelled(records: list[dict]) -> list[dict]:
+    """Records with their row label set; two configurations under one label (runs of two sweeps, or of two
+    versions of the schema) keep apart, each label suffixed with its config key: no run ever joins another's row."""
+    keys: dict[str, set[str]] = {}
+    key = lambda r: r.get("config_key") or r.get("tags", {}).get("ablate.config_key", "")
+    for r in records:
+        keys.setdefault(label_of(r), set()).add(key(r))
+    return [{**r, "label": label_of(r) if len(keys[label_of(r)]) == 1 else f"{label_of(r)} [{key(r)[:8]}]"} for r in records]
+
+
 def build(records: list[dict]) -> Report:
-    """The table model of run records (`sweep_records`, or a results bundle's)."""
+    """The table model of run records (`sweep_records`, or a results bundle's): one row per configuration."""
     rows: dict[str, dict[str, Cell]] = {}
     kinds: dict[str, dict[str, Cell]] = {}
     diags: dict[str, dict[str, Cell]] = {}
     closed: dict[str, dict[str, Cell]] = {}
     info = []
-    for r in sorted(records, key=lambda r: (r["variant"], str(r["seed"]))):
-        v = r["variant"]
-        info.append({**{k: r[k] for k in ("name", "variant", "seed", "status", "run_id", "error", "source_id")},
+    for r in sorted(labelled(records), key=lambda r: (r["label"], str(r["seed"]))):
+        v = r["label"]
+        info.append({**{k: r[k] for k in ("name", "label", "variant", "seed", "status", "run_id", "error", "source_id")},
                      "commit": r.get("commit") or r.get("tags", {}).get("ablate.git_commit", "unknown")})
         if r["status"] != "FINISHED":
             continue
@@ -166,7 +194,7 @@ def columns(rep: Report) -> list[str]:
 
 
 def best(rep: Report, k: str) -> set[str]:
-    """The variants holding the column's best mean (ties share it; a column where all tie marks none)."""
+    """The rows holding the column's best mean (ties share it; a column where all tie marks none)."""
     means = {v: c[k].mean for v, c in rep.rows.items() if c[k].n}
     if len(means) < 2 or METRICS[k][1] is None:
         return set()
@@ -189,7 +217,7 @@ def diagnostics(rep: Report) -> str:
     """Why a driver is wrong: the decoder's ADE under four decoders, the implied speed error, top-1 cell accuracy."""
     keys = [k for k in DIAGNOSTICS if any(k in cells for cells in rep.diagnostics.values())]
     out = ["decoder and per-step diagnostics, test split (mean over seeds; per step in the CSV)", "",
-           "| variant | " + " | ".join(DIAGNOSTICS[k] for k in keys) + " |", "|---|" + "---|" * len(keys)]
+           "| configuration | " + " | ".join(DIAGNOSTICS[k] for k in keys) + " |", "|---|" + "---|" * len(keys)]
     for v, cells in sorted(rep.diagnostics.items()):
         out.append(f"| {v} | " + " | ".join(fmt(cells.get(k)) for k in keys) + " |")
     return "\n".join(out)
@@ -198,9 +226,9 @@ def diagnostics(rep: Report) -> str:
 def by_kind(rep: Report) -> str:
     """Per scenario kind: ADE against constant velocity, and attention on the true cause: lift (hit rate)."""
     kinds = kind_names(rep)
-    header = ["| variant | " + " | ".join(kinds) + " |", "|---|" + "---|" * len(kinds)]
+    header = ["| configuration | " + " | ".join(kinds) + " |", "|---|" + "---|" * len(kinds)]
     ratio = [k for k in kinds if k != "nonroad"]
-    out = ["ADE / CV per scenario kind, test split", "", "| variant | " + " | ".join(ratio) + " |",
+    out = ["ADE / CV per scenario kind, test split", "", "| configuration | " + " | ".join(ratio) + " |",
            "|---|" + "---|" * len(ratio)]
     for v, cells in sorted(rep.kinds.items()):
         out.append(f"| {v} | " + " | ".join(fmt(cells.get(f"test.ade_ratio.{k}"), 2) for k in ratio) + " |")

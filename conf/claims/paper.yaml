@@ -1,13 +1,14 @@
 # The paper's claims (Fig. 6 and its text) and ours, as computed verdicts: `ablate-report --claims`.
 # Each row compares configuration a with configuration b on a per-sample test metric, paired by test scene within
-# each seed. effect = mean over seeds of the mean per-scene difference a - b. kind:
+# each seed. A configuration is a table's row label: a bare variant (`B`) means its preset, a component sweep's row
+# names what it changes (`B · attention=atrous`). effect = mean over seeds of the mean per-scene difference a - b. kind:
 #   greater: the claim is effect > 0;  less: effect < 0;  noninferior: effect < margin (a is no worse than b
 #   by more than `margin`, in the metric's units).
 # Verdicts (ablate/report/claims.py): `holds` (one-sided t-test of the per-seed effects against 0 or the margin),
 # `contradicted` (significant on the other side, or negligible: a TOST shows |effect| < the metric's sesoi),
 # `inconclusive` (neither; the row then says how many seeds would decide it). Each family is corrected within
 # itself (Holm); a study that adds seeds (`ablate-decide`) spends each claim's level over its looks
-# (O'Brien-Fleming-type alpha spending), so repeated looks keep the error rate.
+# (Lan-DeMets alpha spending of the type `spending` names), so repeated looks keep the error rate.
 #
 # The families and the smallest effects of interest were fixed before the study's first seed was trained.
 # primary: the paper's headline claims, at most six, each with the sentence it tests; secondary: the rest.

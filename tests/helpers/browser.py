@@ -26,6 +26,9 @@ class PageResult:
     images: int = 0
     broken: list[str] = field(default_factory=list)  # images that did not decode
     screenshot: bytes = b""
+    scroll_width: int = 0  # the document's width in CSS px: above the window's, the page scrolls sideways
+    height: int = 0  # the document's height in CSS px
+    tops: dict[str, float] = field(default_factory=dict)  # element id -> its top in the document (CSS px)
 
 
 def chromium() -> str:
@@ -73,7 +76,7 @@ class Browser:
                 raise TimeoutError(f"no {event} within {self.timeout_s} s")
             self.events.append(json.loads(self.ws.recv()))
 
-    def open(self, url: str) -> PageResult:
+    def open(self, url: str, ids: tuple[str, ...] = ()) -> PageResult:
         for domain in ("Page", "Runtime", "Log", "Network"):
             self.call(f"{domain}.enable")
         self.call("Page.navigate", url=url)
@@ -81,8 +84,13 @@ class Browser:
         imgs = self.call("Runtime.evaluate", returnByValue=True, expression=(
             "Array.from(document.images).map(i => [i.alt, i.complete && i.naturalWidth > 0])"))["result"]["value"]
         shot = self.call("Page.captureScreenshot", format="png", captureBeyondViewport=False)
+        width, height, tops = self.call("Runtime.evaluate", returnByValue=True, expression=(
+            "[document.documentElement.scrollWidth, document.documentElement.scrollHeight, "
+            f"{json.dumps(list(ids))}.map(i => {{ const e = document.getElementById(i); "
+            "return e ? e.getBoundingClientRect().top + window.scrollY : null; })]"))["result"]["value"]
         res = PageResult(images=len(imgs), broken=[alt for alt, ok in imgs if not ok],
-                         screenshot=base64.b64decode(shot["data"]))
+                         screenshot=base64.b64decode(shot["data"]), scroll_width=width, height=height,
+                         tops={i: t for i, t in zip(ids, tops) if t is not None})
         for e in self.events:
             m, p = e.get("method"), e.get("params", {})
             if m == "Runtime.consoleAPICalled" and p.get("type") in ("error", "assert"):

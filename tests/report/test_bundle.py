@@ -57,6 +57,30 @@ def test_a_bundle_joins_only_what_it_lacks_and_refuses_two_configurations_under_
         b.by_label()
 
 
+def test_rows_and_claims_are_keyed_by_configuration_not_by_variant():
+    from ablate.report.claims import Claim, ClaimsConfig, Sesoi, evaluate_claims
+
+    rng = np.random.default_rng(1)
+    b = Bundle()
+    for s in range(4):
+        for label, shift in (("B · attention=atrous", 0.0), ("B · attention=local", 0.05)):
+            r = {**record("B", s, key=label), "label": label, "config_hash": f"{label}{s}", "run_id": f"{label}{s}"}
+            b.add([r], {r["config_hash"]: {"ade": rng.normal(0.3 + shift, 0.01, len(SCENES)), "scene": SCENES}})
+    rep = build(b.runs)
+    assert sorted(rep.rows) == ["B · attention=atrous", "B · attention=local"]  # two rows, not one B of n = 8
+    assert all(rep.rows[k]["test.ade"].n == 4 for k in rep.rows) and rep.base == "B · attention=atrous"
+    runs = b.by_label()
+    claim = Claim("local is worse", "ade", "B · attention=local", "B · attention=atrous", "greater", family="primary")
+    (res,) = evaluate_claims(runs, ClaimsConfig(claims=[claim], sesoi={"ade": Sesoi(0.02, "test")}), ("cruise",))
+    assert res.verdict == "holds" and res.effect == pytest.approx(0.05, abs=0.01)
+
+
+def test_one_label_of_two_configurations_keeps_two_rows():
+    a, b = record("B", 0, key="k1" * 8), record("B", 1, key="k2" * 8)
+    rep = build([a, b])
+    assert sorted(rep.rows) == ["B [k1k1k1k1]", "B [k2k2k2k2]"]  # no run joins another configuration's row
+
+
 def test_a_damaged_bundle_is_refused_in_one_line(tmp_path):
     save(synthetic(), tmp_path / "b")
     (tmp_path / "b" / "samples.npz").write_bytes(b"not a zip")

@@ -66,14 +66,14 @@ def test_csv_has_every_cell_with_its_interval_delta_and_best():
     import csv
     import io
 
-    rows = {(r["variant"], r["metric"]): r for r in csv.DictReader(io.StringIO(to_csv(three())))}
+    rows = {(r["config"], r["metric"]): r for r in csv.DictReader(io.StringIO(to_csv(three())))}
     assert set(rows) == {(v, k) for v in "ABC" for k in ("test.ade", "test.collision_rate")}  # empty columns left out
     a, c = rows["A", "test.ade"], rows["C", "test.ade"]
     assert a["n"] == "2" and float(a["mean"]) == pytest.approx(0.32) and float(a["std"]) == pytest.approx(0.02 * 2**0.5)
     # the 95 % interval's half-width: t(0.975, n - 1) s / sqrt(n), here t(2) = 4.303 for three seeds
     assert float(c["ci95"]) == pytest.approx(4.3027 * 0.02 / 3**0.5, rel=1e-4)
-    assert float(c["delta_vs_A"]) == pytest.approx(-0.10)
-    assert float(a["delta_vs_A"]) == 0.0 and float(rows["B", "test.ade"]["delta_vs_A"]) == pytest.approx(0.0)
+    assert float(c["delta"]) == pytest.approx(-0.10) and c["delta_against"] == "A"
+    assert float(a["delta"]) == 0.0 and float(rows["B", "test.ade"]["delta"]) == pytest.approx(0.0)
     assert (c["best"], a["best"], rows["B", "test.ade"]["best"]) == ("1", "0", "0")
     assert {rows[v, "test.collision_rate"]["best"] for v in "ABC"} == {"0"}  # a column where all tie marks none
     assert math.isnan(float(rows["A", "test.collision_rate"]["ci95"]))  # one seed: no interval
@@ -83,15 +83,34 @@ def test_ties_share_the_best_and_delta_is_against_a():
     rep = three()
     rep.rows["B"]["test.ade"] = Cell([0.20, 0.22, 0.24])  # B now ties C for the best
     assert best(rep, "test.ade") == {"B", "C"}
-    md = markdown(rep)
+    md = markdown(rep, "ade,collision_rate")
     assert "| A | 2 | 0.320 ± 0.028 | 0.100 |" in md  # A has no Δ against itself
     assert "**0.220 ± 0.020 (Δ -0.100)**" in md and "0.100 (Δ +0.000)" in md
 
 
-def test_latex_escapes_and_bolds_the_best():
-    tex = to_latex(three())
+def test_without_a_the_delta_is_against_the_first_row_and_the_caption_says_so():
+    rep = three()
+    del rep.rows["A"]
+    md = markdown(rep, "ade")
+    assert "| B | 2 | 0.320 ± 0.000 |" in md and "(Δ -0.100)" in md and "Δ against B, the first row: the table has no A" in md
+
+
+def test_the_columns_are_the_compact_set_unless_chosen():
+    from ablate.report.render import COMPACT, pick
+
+    rep = three()
+    assert pick(rep) == ["test.ade"]  # the compact set, less the columns no row has
+    assert pick(rep, "all") == ["test.ade", "test.collision_rate"] and pick(rep, "collision_rate,ade") == [
+        "test.collision_rate", "test.ade"]
+    assert "test.collision_rate" not in COMPACT and "collision rate" not in markdown(rep).split("\n")[0]
+    with pytest.raises(ValueError, match="no column 'adee'; known: ade, "):
+        pick(rep, "adee")
+
+
+def test_latex_is_booktabs_escapes_and_bolds_the_best():
+    tex = to_latex(three(), "ade,collision_rate")
     assert tex.startswith(r"\begin{tabular}{lcc}") and r"\toprule" in tex and tex.rstrip().endswith(r"\end{tabular}")
-    assert r"Model & ADE (m) & collision rate \\" in tex
+    assert r"Model & ADE (m) & collision rate \\" in tex and r"\midrule" in tex and r"\bottomrule" in tex
     assert r"C & \textbf{0.220 $\pm$ 0.020} & 0.100 \\" in tex and r"A & 0.320 $\pm$ 0.028 & 0.100 \\" in tex
     assert "±" not in tex and "%" not in tex.replace(r"\%", "")
 

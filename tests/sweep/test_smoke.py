@@ -82,12 +82,25 @@ def test_the_sweep_page_loads_in_a_real_browser(smoke):
     html = page.read_text()
     for v in VARIANTS[1:]:
         assert f"<th>{v}</th>" in html
-    with Browser() as b:
-        res = b.open(page.as_uri())
+    assert "<title>ablate: smoke " in html  # the page names the sweep's experiment
+    with Browser(width=1400) as b:
+        res = b.open(page.as_uri(), ids=("claims",))
     assert res.errors == [], res.errors
     assert res.images >= 5 * 8 and res.broken == [], res.broken  # at least every variant's panel
+    assert res.scroll_width <= 1400, f"the page scrolls sideways at 1,400 px: {res.scroll_width} px wide"
+    assert res.tops["claims"] < res.height / 3, f"the claims start at {res.tops['claims']:.0f} of {res.height} px"
     shot = np.asarray(_open(res.screenshot, "screenshot").convert("L"), np.float32)
     assert shot.std() > 10 and (shot < 200).mean() > 0.05, "the screenshot is blank"
+
+
+@pytest.mark.services
+def test_the_browser_check_measures_a_page_that_scrolls_sideways(tmp_path):
+    wide = tmp_path / "wide.html"
+    wide.write_text("<!doctype html><html><head><link rel='icon' href='data:,'></head><body><p>top</p>"
+                    "<div style='width:3000px;height:5000px'></div><h2 id='late'>late</h2></body></html>")
+    with Browser(width=1400) as b:
+        res = b.open(wide.as_uri(), ids=("late", "absent"))
+    assert res.scroll_width > 1400 and res.tops["late"] > 5000 and "absent" not in res.tops
 
 
 @pytest.mark.services
