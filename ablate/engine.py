@@ -132,8 +132,10 @@ def train_step(model: Driver, batch: dict[str, torch.Tensor], opt: torch.optim.O
 
 def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: OptimConfig, weights: LossWeights,
         tracker: Tracker, dt: float, checkpoint: Path | None = None, snapshot: Path | None = None,
-        samples: dict[str, np.ndarray] | None = None, maps: dict[str, np.ndarray] | None = None) -> dict[str, float]:
-    """Adam on optim.schedule; periodic validation; a final test; a checkpoint.
+        samples: dict[str, np.ndarray] | None = None, maps: dict[str, np.ndarray] | None = None,
+        bar: bool = False) -> dict[str, float]:
+    """Adam on optim.schedule; periodic validation; a final test; a checkpoint. bar: a progress bar on stderr
+    (a single run at a terminal), besides the progress line every PROGRESS_S seconds.
     Seed the model's construction too (`seed_everything` before `build_model`) for a repeatable run.
 
     `snapshot`: every cfg.snapshot_every steps the whole training state (weights, optimiser, schedule, data
@@ -180,6 +182,10 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     first_loss, above = None, 0
     step = first - 1  # stays so when a snapshot of the last step left nothing to train
     said = time.perf_counter()
+    from tqdm import tqdm
+
+    progress = tqdm(total=cfg.steps, initial=first - 1, desc="training", unit="step", disable=not bar or rank != 0,
+                    leave=False, dynamic_ncols=True)
     for step in range(first, cfg.steps + 1):
         t0 = time.perf_counter()
         batch = shard(next(batches), rank, world)
@@ -200,6 +206,8 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
             said, rate = time.perf_counter(), (step - first + 1) / train_s if train_s else 0.0
             log.info("step %d/%d: loss %.3f, %.1f samples/s, ETA %.1f min", step, cfg.steps, values["loss"],
                      rate * cfg.batch_size, (cfg.steps - step) / rate / 60 if rate else float("nan"))
+        progress.update(1)
+        progress.set_postfix(loss=f"{values['loss']:.3f}", refresh=False)
         if rank == 0:
             tracker.log_metrics({**{f"train/{k}": v for k, v in values.items()}, "train/lr": sched.get_last_lr()[0]}, step)
             if step % cfg.eval_every == 0 or last:
@@ -208,12 +216,19 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
                 save_snapshot(Path(snapshot), step, model, opt, sched, batches, average)
         if last:
             break
+    progress.close()
     if average is not None and int(average.n_averaged) > 0:  # test, drive and save the averaged weights
         model.load_state_dict(average.module.state_dict())
     steps_run = step - first + 1
     timing = {"time/train_s": train_s, "time/loader_wait_frac": wait_s / train_s if train_s else 0.0,
               "train/samples_per_s": steps_run * cfg.batch_size / train_s if train_s else 0.0, "train/steps": step}
+    if rank == 0:
+        t0 = time.perf_counter()
+        log.info("test: evaluating %d samples", len(test_ds))
     final = {f"test/{k}": v for k, v in evaluate_on(test_ds, samples, maps).items()} if rank == 0 else {}
+    if rank == 0:
+        log.info("test: done in %.0f s: ADE %.3f m, FDE %.3f m", time.perf_counter() - t0, final.get("test/ade", float("nan")),
+                 final.get("test/fde", float("nan")))
     final.update(timing if rank == 0 and steps_run > 0 else {})
     if rank == 0:
         tracker.log_metrics(final, step)

@@ -188,7 +188,7 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
     maps: dict = {}  # and its attention maps and waypoints, for the interpretability pass
     final = fit(model, ds["train"], ds["val"], ds["test"], replace(app.trainer, seed=app.seed), app.optim, app.loss,
                 run if run is not None else MemoryTracker(), app.world.dt_s, ckpt if run is not None else None,
-                out_dir / "snapshot.pt", samples, maps)
+                out_dir / "snapshot.pt", samples, maps, bar=not multirun and sys.stderr.isatty())
     if run is None:
         return final
     run.log_artifact(ckpt, "checkpoint")
@@ -210,6 +210,9 @@ def _closed_loop(run, model, app, out: Path, samples: dict, at: int) -> dict[str
 
     from ablate.drive.cli import drive_run
 
+    t0 = time.perf_counter()
+    log.info("closed loop: driving %d test scenes for %.0f s each, and the expert and constant velocity on them",
+             app.closed_loop.scenes, app.closed_loop.horizon_s)
     try:
         name = tracking.get_run(run.store, run.run_id).tags.get("ablate.variant", "model")
         text, metrics, csv, per_scene = drive_run(name, app, model, app.closed_loop, out)
@@ -219,7 +222,7 @@ def _closed_loop(run, model, app, out: Path, samples: dict, at: int) -> dict[str
         run.log_text("".join(traceback.format_exception(err)), "closed_loop_traceback.txt")
         return {}
     samples.update(per_scene)
-    log.info("closed loop:\n%s", text)
+    log.info("closed loop: done in %.0f s\n%s", time.perf_counter() - t0, text)
     run.log_metrics(metrics, at)
     run.log_artifacts(csv, "closed_loop")
     return metrics
@@ -234,6 +237,7 @@ def _interpret(run, model, app, test_ds, out: Path, maps: dict, at: int) -> dict
     from ablate.interpret import interpret
 
     t0 = time.perf_counter()
+    log.info("interpretability: panels, attention over time, counterfactual pairs and failure cases on the test split")
     try:
         scores = interpret(model, split_world(app.world, app.data, "test"), app.raster, app.interpret, test_ds, out,
                            Path(app.data.root) / "interpret", maps or None)

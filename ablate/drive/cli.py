@@ -15,6 +15,7 @@ import dataclasses
 import logging
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -110,8 +111,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("overrides", nargs="*", help="config overrides (tracking.root=..., data=default, closed_loop.batch=...)")
     a = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    t0 = time.perf_counter()
     try:
-        print(_main(a))
+        text, where = _main(a)
+        print(text)
+        print(f"ablate-drive: done in {time.perf_counter() - t0:.0f} s; {where}")
     except DriveError as err:
         print(f"ablate-drive: {err}", file=sys.stderr)
         sys.exit(2)
@@ -137,11 +141,13 @@ def _main(a) -> str:
                              f"{app.data.test.n} or a larger split (data=default)")
         from ablate.data.cache import split_world
 
+        log.info("ablate-drive: driving %s (and the expert) on %d test scenes for %.0f s each", a.policy, cfg.scenes,
+                 cfg.horizon_s)
         world = split_world(app.world, app.data, "test")
         sc = evaluate.scenes(world, app.data.test.seed_start, cfg)
         refs = evaluate.references(world, sc, dataclasses.replace(cfg, references=list(dict.fromkeys(["expert", a.policy]))))
-        evaluate.write_rows(Path(a.out or root / "drive" / a.policy) / "scenes.csv", sc, refs)
-        return evaluate.table(refs)
+        out = evaluate.write_rows(Path(a.out or root / "drive" / a.policy) / "scenes.csv", sc, refs)
+        return evaluate.table(refs), f"per scene: {out}"
     try:
         store = open_store(app.tracking)
     except TrackingError as err:
@@ -155,12 +161,14 @@ def _main(a) -> str:
     else:
         ids = [a.policy]
     tables = []
-    for run_id in ids:
+    for i, run_id in enumerate(ids, 1):
         app_r, model = load_run(store, run_id)
         if cfg.scenes > app_r.data.test.n:
             raise DriveError(f"--scenes {cfg.scenes} exceeds run {run_id}'s test split ({app_r.data.test.n} scenes); "
                              f"give at most {app_r.data.test.n}")
         run = get_run(store, run_id)
+        log.info("ablate-drive: run %d of %d, %s (%s): %d test scenes for %.0f s each, with the expert and constant "
+                 "velocity", i, len(ids), run_id, run.name, cfg.scenes, cfg.horizon_s)
         text, metrics, csv, _ = drive_run(run.tags.get("ablate.variant", "model"), app_r, model, cfg,
                                        Path(a.out or root / "drive" / run_id))
         tracker = RunTracker(store, run_id, flush_every=1000)
@@ -168,7 +176,8 @@ def _main(a) -> str:
         tracker.flush()
         tracker.log_artifacts(csv, "closed_loop")
         tables.append(f"run {run_id} ({run.name}):\n{text}")
-    return "\n\n".join(tables)
+    return "\n\n".join(tables), (f"closed_loop.* metrics and closed_loop/ logged to {', '.join(ids)}; `make ui` "
+                                  "shows them (http://127.0.0.1:5000)")
 
 
 if __name__ == "__main__":
