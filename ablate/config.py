@@ -15,11 +15,11 @@ from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
 
-from ablate.data.cache import DataConfig
+from ablate.data.config import DataConfig
 from ablate.drive.config import ClosedLoopConfig
 from ablate.interpret.config import InterpretConfig
 from ablate.models.config import ModelConfig
-from ablate.raster import RasterConfig
+from ablate.raster.config import RasterConfig
 from ablate.recipe import LossWeights, OptimConfig, TrainerConfig
 from ablate.tracking import TrackingConfig
 from ablate.world import WorldConfig

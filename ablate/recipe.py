@@ -16,14 +16,14 @@ class TrainerConfig:
         "divergence": ">= 0", "divergence_steps": ">= 1", "snapshot_every": ">= 0", "budget_s": ">= 0",
         "average_last": ">= 0", "devices": ">= 1", "nodes": ">= 1"
     }
-    steps: int = 300
+    steps: int = 3000
     batch_size: int = 16
-    eval_every: int = 100
+    eval_every: int = 500
     threads: int = 2
     seed: int = 0
     # the channels_last memory layout (~1.2x on a CPU); on a CPU a model with a convolution torch 2.13.0 crashes
     # on under it (`channels_last_hazards`) trains contiguous, with a warning
-    channels_last: bool = False
+    channels_last: bool = True
     # torch.compile of the training forward and backward (inductor); its cache persists under
     # <data.root>/inductor, so a model shape is compiled once, not once per job
     compile: bool = False

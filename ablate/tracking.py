@@ -482,10 +482,10 @@ def fetch_artifact(store: Store, run_id: str, path: str, into: Path) -> Path | N
         return None
 
 
-def add_to_run(store: Store, run_id: str, metrics: dict[str, float] | None = None, files: list[Path] = (),
+def add_to_run(store: Store, run_id: str, metrics: dict[str, float] | None = None, files: list[Path] | None = None,
                folder: str | None = None) -> None:
     """Log metrics (step 0) and files (under `folder`) to a run that may have ended (a sweep's parent)."""
     for k, v in (metrics or {}).items():
         store.client.log_metric(run_id, k, v)
-    for f in files:
+    for f in files or []:
         store.client.log_artifact(run_id, str(f), folder)

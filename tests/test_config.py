@@ -83,3 +83,45 @@ def test_the_config_layer_and_the_data_cli_import_no_torch():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "[]", out.stdout
+
+
+# what `load([])` (conf/config.yaml's defaults) may set apart from the dataclasses' own defaults, and why: nothing
+# today. A key listed here is a deliberate difference; any other is drift between conf/ and the code.
+DIFFERS: dict[str, str] = {}
+
+
+def test_one_source_of_defaults_the_composed_config_is_the_dataclasses():
+    import dataclasses
+
+    from ablate.identity import flatten
+
+    composed = flatten(dataclasses.asdict(config.load([])))
+    declared = flatten(dataclasses.asdict(config.AppConfig()))
+    drift = {k: (composed.get(k), declared.get(k)) for k in set(composed) | set(declared)
+             if composed.get(k) != declared.get(k) and k not in DIFFERS}
+    assert drift == {}, f"conf/ and the dataclasses disagree (composed, dataclass): {drift}"
+
+
+def test_a_groups_default_file_states_only_what_differs_from_its_dataclass():
+    import dataclasses
+
+    import yaml
+
+    picks = [d for d in yaml.safe_load((config.CONF_DIR / "config.yaml").read_text())["defaults"] if isinstance(d, dict)]
+    app = config.AppConfig()
+    checked = 0
+    for pick in picks:
+        (group, name), = pick.items()
+        path = config.CONF_DIR / group / f"{name}.yaml"
+        if name is None or not path.exists() or group in ("variant", "recipe", "shape", "experiment"):
+            continue
+        node = app
+        for part in group.split("/"):
+            node = getattr(node, part, None)
+        if not dataclasses.is_dataclass(node):
+            continue  # model/<component>: one key of ModelConfig, checked by the parity test
+        values = yaml.safe_load(path.read_text()) or {}
+        same = [k for k, v in values.items() if dataclasses.asdict(node).get(k) == v]
+        assert same == [], f"{path.relative_to(config.CONF_DIR)} restates its dataclass's defaults: {same}"
+        checked += 1
+    assert checked >= 8

@@ -93,3 +93,15 @@ def test_reporting_imports_nothing_that_runs_sweeps():
     assert paths
     for path in paths:
         assert not any(m.startswith(("ablate.sweep", "ablate.train")) for m in imports(path)), path
+
+
+def test_composing_a_config_loads_no_cache_builder_and_no_renderer():
+    """DataConfig and RasterConfig live in data/config.py and raster/config.py: loading a config imports neither
+    the cache builder nor the renderer (OpenCV), nor torch or MLflow."""
+    import subprocess
+    import sys
+
+    code = ("import sys, ablate.config; print(sorted(m for m in ('ablate.data.cache', 'ablate.raster.render', 'cv2', "
+            "'torch', 'mlflow') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=PKG.parent).stdout
+    assert out.strip() == "[]", out

@@ -26,13 +26,12 @@ import time
 import uuid
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import ClassVar
 
 import numpy as np
 from tqdm import tqdm
 
+from ablate.data.config import SPLITS, DataConfig, SplitConfig
 from ablate.fs import FULL, ensure_writable, locked
 from ablate.raster import RasterConfig, Renderer, channel_names, target_names
 from ablate.raster.render import to_ego_frame
@@ -53,51 +52,7 @@ def _code_digest() -> str:
 
 CODE_DIGEST = _code_digest()
 MAX_OBJECTS = 32  # objects_future keeps the nearest this many agents
-SPLITS = ("train", "val", "test")
 log = logging.getLogger("ablate.data")
-
-
-@dataclass
-class SplitConfig:
-    RANGES: ClassVar[dict[str, str]] = {"seed_start": ">= 0", "n": ">= 1"}
-    seed_start: int = 0
-    n: int = 256
-
-    @property
-    def seeds(self) -> range:
-        return range(self.seed_start, self.seed_start + self.n)
-
-
-@dataclass
-class DataConfig:
-    RANGES: ClassVar[dict[str, str]] = {"workers": ">= 0", "past_dropout": "[0, 1]", "perturb_train": "[0, 1]"}
-    root: str = "runs/cache"
-    workers: int = 0  # 0: every core
-    past_dropout: float = 0.0  # ChauffeurNet drops the past-poses channel of a training sample with this probability
-    perturb_train: float = 0.0  # share of training samples with a perturbed start ("synthesizing the worst"); val/test never
-    train: SplitConfig = field(default_factory=lambda: SplitConfig(0, 256))
-    val: SplitConfig = field(default_factory=lambda: SplitConfig(1_000_000, 64))
-    test: SplitConfig = field(default_factory=lambda: SplitConfig(2_000_000, 64))
-
-    def __post_init__(self) -> None:
-        for name in SPLITS:
-            sp = getattr(self, name)
-            if isinstance(sp, dict):
-                setattr(self, name, sp := SplitConfig(**sp))
-            if sp.n < 1:
-                raise ValueError(f"data.{name}.n must be at least 1, got {sp.n}")
-            if sp.seed_start < 0:
-                raise ValueError(f"data.{name}.seed_start must be >= 0, got {sp.seed_start}")
-        for a, b in ((0, 1), (0, 2), (1, 2)):
-            ra, rb = getattr(self, SPLITS[a]).seeds, getattr(self, SPLITS[b]).seeds
-            if ra.start < rb.stop and rb.start < ra.stop:
-                raise ValueError(f"data.{SPLITS[a]} seeds {ra.start}..{ra.stop - 1} overlap data.{SPLITS[b]} seeds "
-                                 f"{rb.start}..{rb.stop - 1}; give the splits disjoint seed_start ranges")
-        for k in ("past_dropout", "perturb_train"):
-            if not 0.0 <= getattr(self, k) <= 1.0:
-                raise ValueError(f"data.{k} must lie in [0, 1], got {getattr(self, k)}")
-        if self.workers < 0:
-            raise ValueError(f"data.workers must be >= 0 (0 = every core), got {self.workers}")
 
 
 def array_specs(world: WorldConfig, raster: RasterConfig) -> dict[str, tuple[tuple[int, ...], str]]:

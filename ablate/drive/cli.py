@@ -121,7 +121,8 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(2)
 
 
-def _main(a) -> str:
+def _main(a) -> tuple[str, str]:
+    """(the tables, where the results went)."""
     from ablate.config import ConfigError, load
     from ablate.drive import evaluate
     from ablate.drive.config import POLICIES, ClosedLoopConfig

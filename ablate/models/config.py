@@ -28,7 +28,7 @@ class FeatureNetConfig:
 
     width: int = 16  # channels after the stem; doubled per stage up to out_channels
     out_channels: int = 32  # d
-    stride: int = 4  # output stride, a power of two
+    stride: int = 8  # output stride, a power of two (the paper's; conf/model/feature_net/cpu.yaml says why)
     blocks: int = 1  # residual blocks per stage
     dilations: list[int] = field(default_factory=lambda: [1, 2, 4])
 

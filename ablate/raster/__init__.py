@@ -1,15 +1,18 @@
-"""Scene -> ego-centred top-down rasters (ChauffeurNet's 17 channels) and targets."""
+"""Scene -> ego-centred top-down rasters (ChauffeurNet's 17 channels) and targets. The configuration and the
+channel names import alone; the renderer (OpenCV) loads when one of its names is first used."""
 
-from ablate.raster.channels import (
-                                    CHANNELS,
-                                    TARGETS,
-                                    RasterConfig,
-                                    channel_indices,
-                                    channel_names,
-                                    composite,
-                                    target_names,
-)
-from ablate.raster.render import Raster, Renderer, ego_matrix, render, to_ego_frame
+from ablate.raster.channels import CHANNELS, TARGETS, channel_indices, channel_names, composite, target_names
+from ablate.raster.config import RasterConfig
 
-__all__ = ["CHANNELS", "TARGETS", "Raster", "RasterConfig", "Renderer", "channel_indices", "channel_names", "composite",
-           "ego_matrix", "render", "target_names", "to_ego_frame"]
+_RENDER = ("Raster", "Renderer", "ego_matrix", "render", "to_ego_frame")
+__all__ = ["CHANNELS", "TARGETS", "RasterConfig", "channel_indices", "channel_names", "composite", "target_names", *_RENDER]
+
+
+def __getattr__(name: str):
+    if name in _RENDER:
+        import importlib
+
+        module = importlib.import_module("ablate.raster.render")  # binds ablate.raster.render to the module ...
+        globals().update({n: getattr(module, n) for n in _RENDER})  # ... and back to the function, as before
+        return globals()[name]
+    raise AttributeError(f"module 'ablate.raster' has no attribute {name!r}")

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ablate.raster.channels import RasterConfig, channel_names, target_names
+from ablate.raster.channels import channel_names, target_names
+from ablate.raster.config import RasterConfig
 from ablate.raster.frame import ego_px
 from ablate.world.geometry import box_corners, wrap_angle
 from ablate.world.map import light_strip, stop_line_polygon, stop_sign_position

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from ablate import tracking
-from ablate.report.table import METRICS, Report, best, by_kind, closed_loop, diagnostics
+from ablate.report.table import METRICS, Report, best, by_kind, cell, closed_loop, diagnostics, pick, seeds
 
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 1.5em; color: #222; }
@@ -52,9 +52,7 @@ def _img(path: Path, alt: str, width: int | None = None) -> str:
 
 
 def _table(rep: Report, names=None) -> str:
-    """The comparison table: the report's cells (render.cell), the best cell shaded."""
-    from ablate.report.render import cell, pick, seeds
-
+    """The comparison table: the report's cells (table.cell), the best cell shaded."""
     cols = pick(rep, names)
     head = "".join(f"<th>{html.escape(METRICS[k][0])}</th>" for k in cols)
     rows = []

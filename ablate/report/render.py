@@ -11,66 +11,22 @@ from pathlib import Path
 
 from ablate import tracking
 from ablate.report.table import (
+    FIG6,
     METRICS,
     Report,
     best,
     by_kind,
+    caption,
+    cell,
     closed_loop,
     collect,
     columns,
     diagnostics,
     label_of,
+    pick,
+    seeds,
     slug,
 )
-
-# the compact default of the Markdown, the LaTeX and the Fig. 6 columns: the paper's headline metrics, ours beside
-# them; `ablate-report --columns all` (or any list) chooses others; the CSV and the page's full table keep them all
-COMPACT = ("test.ade", "test.ade_ratio", "test.fde", "test.collision_m2", "closed_loop.score", "test.entropy_norm",
-           "test.cause_lift")
-FIG6 = ("test.ade", "test.fde", "test.collision_m2", "test.entropy_norm")  # the paper's Fig. 6, in its order
-
-
-def pick(rep: Report, names: list[str] | tuple[str, ...] | str | None = None) -> list[str]:
-    """The table's columns: `names` (metric keys, `test.` optional; "all": every column with a value), else the
-    compact default; only columns some row has a value for. An unknown name raises, naming the known ones."""
-    have = columns(rep)
-    if names == "all":
-        return have
-    wanted = list(COMPACT if names is None else names.split(",") if isinstance(names, str) else names)
-    out = []
-    for n in (n.strip() for n in wanted if n.strip()):
-        k = n if n in METRICS else f"test.{n}"
-        if k not in METRICS:
-            raise ValueError(f"no column {n!r}; known: {', '.join(m.removeprefix('test.') for m in METRICS)} (or all)")
-        out.append(k)
-    return [k for k in out if k in have]
-
-
-def cell(rep: Report, row: str, k: str, style: str = "md", delta: bool = True) -> str:
-    """One table cell, the same for Markdown, LaTeX and HTML: mean ± std over seeds (the mean alone for one seed),
-    the Δ against the base row (Markdown), the best bold; "–" where the row has no value (a variant without
-    attention)."""
-    c = rep.rows[row][k]
-    if not c.n:
-        return "--" if style == "latex" else "–"
-    pm = r" $\pm$ " if style == "latex" else " ± "
-    text = f"{c.mean:.3f}{pm}{c.std:.3f}" if c.n > 1 else f"{c.mean:.3f}"
-    base = rep.base
-    if delta and style == "md" and base is not None and row != base and rep.rows[base][k].n:
-        text += f" (Δ {c.mean - rep.rows[base][k].mean:+.3f})"
-    if row in best(rep, k):
-        text = {"md": f"**{text}**", "latex": f"\\textbf{{{text}}}", "html": f"<b>{text}</b>"}[style]
-    return text
-
-
-def seeds(rep: Report, row: str) -> int:
-    return max((c.n for c in rep.rows[row].values()), default=0)
-
-
-def caption(rep: Report) -> str:
-    base = rep.base
-    against = "A" if base == "A" else f"{base}, the first row: the table has no A"
-    return f"mean ± std over seeds (Δ against {against}); bold: the best per column; 95 % intervals in the CSV. "
 
 
 def markdown(rep: Report, names=None) -> str:

@@ -99,7 +99,7 @@ def finish_sweep(cfg, parent: str) -> None:
     page = rep.paths.get("html")
     minutes = tracking.get_run(store, parent).wall_min
     ade = {v: c["test.ade"].mean for v, c in rep.rows.items() if c["test.ade"].n}
-    top = min(ade, key=ade.get) if ade else None
+    top = min(ade, key=lambda v: ade[v]) if ade else None
     print(f"ablate-train: sweep {parent}: {len(rep.runs) - len(rep.failed)} of {len(rep.runs)} runs finished in "
           f"{minutes:.1f} min" + (f"; best test ADE {ade[top]:.3f} m ({top})" if top else "") + "; "
           + (f"its page: {page}; " if page else "") + "`make ui` shows it (http://127.0.0.1:5000)")

@@ -1,6 +1,2 @@
-uri: null          # null: sqlite:///<absolute tracking.root>/mlflow.db ; or http(s)://host:port
-root: runs
-experiment: ablate
-timeout_s: 5.0
-flush_every: 200
-stale_after_s: 3600.0   # a RUNNING run of another host with no heartbeat for this long is an orphan (ended KILLED)
+# The preset is the dataclass's defaults (ablate/tracking.py TrackingConfig, which documents every key): this file names it and
+# states only what differs, here nothing. One source of defaults: tests/test_config.py checks load([]) == AppConfig().

@@ -1,6 +1,2 @@
-steps: 3000
-batch_size: 16
-eval_every: 500
-threads: 2
-channels_last: true   # ~1.2x (docs/throughput.md); a model torch crashes on under it trains contiguous, with a warning
-compile: false
+# The preset is the dataclass's defaults (ablate/recipe.py TrainerConfig, which documents every key): this file names it and
+# states only what differs, here nothing. One source of defaults: tests/test_config.py checks load([]) == AppConfig().

@@ -131,7 +131,7 @@ def test_a_drive_s_renderer_follows_it_and_renders_what_a_fresh_one_renders():
     to a fresh canvas while the heading holds, within 2 grey levels on average once it turns a little, and
     redrawn (follow says False) once the ego leaves it or turns further."""
     from ablate.drive.rollout import Drive
-    from ablate.raster.channels import RasterConfig
+    from ablate.raster.config import RasterConfig
     from ablate.raster.render import FOLLOW_TURN_RAD, Renderer
 
     raster = RasterConfig()

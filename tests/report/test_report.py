@@ -96,7 +96,7 @@ def test_without_a_the_delta_is_against_the_first_row_and_the_caption_says_so():
 
 
 def test_the_columns_are_the_compact_set_unless_chosen():
-    from ablate.report.render import COMPACT, pick
+    from ablate.report.table import COMPACT, pick
 
     rep = three()
     assert pick(rep) == ["test.ade"]  # the compact set, less the columns no row has
