@@ -9,8 +9,8 @@ A bundle is a folder of three files:
   is a study's (`ablate-decide`).
 
 The table, the claims and docs/results.md compute from a bundle alone (`ablate-report --bundle`), or from a bundle
-plus a store: a store's runs join only when their configuration (config key) is already in the bundle, and never
-replace a run the bundle has. Files are written beside their place and renamed: a bundle is whole or the old one.
+plus a store: a store's run joins only under its label's configuration (the config key the bundle has for that
+label), and never replaces a run the bundle has. Files are written beside their place and renamed: a bundle is whole or the old one.
 """
 
 from __future__ import annotations
@@ -43,12 +43,14 @@ class Bundle:
 
     def add(self, runs: list[dict], samples: dict[str, dict[str, np.ndarray]], only_known: bool = False) -> int:
         """Join runs (and their samples) not yet here: a FINISHED run of a config hash the bundle lacks, or one
-        that replaces an unfinished record of it. only_known: only of configurations the bundle already has.
+        that replaces an unfinished record of it. only_known: a run whose label the bundle has joins only with that
+        label's configuration (config key): other code or another schema, under the same name, stays out.
         -> how many joined."""
-        known, have = self.keys(), {r["config_hash"]: r for r in self.runs}
+        known = {label_of(r): r["config_key"] for r in self.runs}
+        have = {r["config_hash"]: r for r in self.runs}
         added = 0
         for r in runs:
-            if only_known and r["config_key"] not in known:
+            if only_known and known.setdefault(label_of(r), r["config_key"]) != r["config_key"]:
                 continue
             old = have.get(r["config_hash"])
             if old is not None and (old["status"] == "FINISHED" or r["status"] != "FINISHED"):

@@ -8,8 +8,10 @@ are reused by config hash), join them to the study's results bundle (`bundle=`, 
 the look, recompute the claims (`ablate.report.claims`: Holm within each family, each claim's level spent over its
 looks), and plan the next round: `seeds_per_round` more seeds, only for the configurations an undecided claim
 compares. It stops when every claim is decided, at `max_seeds`, or when the next round, timed from the runs' own
-wall times, would end past `budget_min`. The bundle is written after every round, whole or not at all, so a study
-killed at any point, or continued on another machine from the committed bundle, trains only what is missing.
+wall times, would end past `budget_min`. The bundle is written after every round and, while a round trains, every
+`save_every_s` with the round's finished runs (no look until the round is whole); each write is whole or not at all,
+so a study killed at any point, or continued on another machine from the committed bundle, trains only what is
+missing.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import logging
 import os
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,7 +32,7 @@ log = logging.getLogger("ablate.decide")
 ROOT = Path(__file__).resolve().parents[2]
 CLAIMS = ROOT / "conf" / "claims" / "paper.yaml"
 KEYS: dict[str, str | int | float] = {"max_seeds": 12, "budget_min": 150.0, "seeds_per_round": 3, "bundle": "docs/results/study", "results": "",
-        "root": "runs", "claims": str(CLAIMS), "any_code": "false"}
+        "root": "runs", "claims": str(CLAIMS), "any_code": "false", "save_every_s": 60.0}
 
 
 class StudyError(RuntimeError):
@@ -47,6 +50,7 @@ class Settings:
     root: str
     claims: Path
     any_code: bool = False  # pair runs computed by different versions of the code (a study across commits)
+    save_every_s: float = 60.0  # while a round trains, its finished runs join the bundle this often (no look yet)
 
 
 def parse(argv: list[str]) -> Settings:
@@ -71,11 +75,12 @@ def parse(argv: list[str]) -> Settings:
                      float(own.get("budget_min", str(KEYS["budget_min"]))),
                      int(own.get("seeds_per_round", str(KEYS["seeds_per_round"]))), Path(own.get("bundle", str(KEYS["bundle"]))),
                      Path(own["results"]) if own.get("results") else None, own.get("root", "runs"),
-                     Path(own.get("claims", str(CLAIMS))), own.get("any_code", "false").lower() in ("true", "1", "yes"))
+                     Path(own.get("claims", str(CLAIMS))), own.get("any_code", "false").lower() in ("true", "1", "yes"),
+                     float(own.get("save_every_s", str(KEYS["save_every_s"]))))
     except ValueError as err:
         raise StudyError(f"a study setting is not a number: {err}") from None
-    if s.seeds_per_round < 1 or s.max_seeds < 2 or s.budget_min <= 0:
-        raise StudyError("seeds_per_round must be >= 1, max_seeds >= 2 and budget_min > 0")
+    if s.seeds_per_round < 1 or s.max_seeds < 2 or s.budget_min <= 0 or s.save_every_s <= 0:
+        raise StudyError("seeds_per_round must be >= 1, max_seeds >= 2, budget_min > 0 and save_every_s > 0")
     return s
 
 
@@ -136,6 +141,24 @@ def _train(s: Settings, jobs: dict[str, list[int]]) -> int:
     return rc
 
 
+def _keep(b: Bundle, store, before: set[str], s: Settings, stop: threading.Event) -> None:
+    """While a round trains: every save_every_s, its FINISHED runs join the bundle (written whole), so that a study
+    stopped mid-round (kill -9, a session's end, a lost machine) keeps them even where the store does not survive.
+    No look is recorded until the round is whole."""
+    from ablate import tracking
+
+    while not stop.wait(s.save_every_s):
+        try:
+            fresh = export(store, [p for p in tracking.sweeps(store) if p not in before])
+            done = [r for r in fresh.runs if r["status"] == "FINISHED"]
+            if b.add(done, fresh.samples, only_known=True):
+                save(b, s.bundle)
+                print(f"ablate-decide: {len(b.finished())} finished runs kept in {s.bundle} (this round's look comes "
+                      "when it is whole)", flush=True)
+        except Exception as err:  # the store busy or a run half-logged: the next pass, or the round's end, takes it
+            log.warning("could not keep this round's finished runs yet: %s", err)
+
+
 def run(s: Settings) -> int:
     from ablate import tracking
 
@@ -170,11 +193,19 @@ def run(s: Settings) -> int:
             break
         print(f"ablate-decide: round {len(b.looks) + 1}: " + "; ".join(f"{v} seeds {','.join(map(str, x))}"
                                                                        for v, x in sorted(jobs.items())), flush=True)
-        before = set(tracking.sweeps(store))
-        rc = _train(s, jobs)
+        before, had = set(tracking.sweeps(store)), len(b.finished())
+        stop = threading.Event()
+        keeper = threading.Thread(target=_keep, args=(b, store, before, s, stop), daemon=True)
+        keeper.start()
+        try:
+            rc = _train(s, jobs)
+        finally:
+            stop.set()
+            keeper.join()
         new = [p for p in tracking.sweeps(store) if p not in before]
         fresh = export(store, new)
-        joined = b.add(fresh.runs, fresh.samples, only_known=bool(b.runs))
+        b.add(fresh.runs, fresh.samples, only_known=True)
+        joined = len(b.finished()) - had  # this round's, the ones kept while it trained included
         look = look_of(b)
         if not b.looks or look != b.looks[-1]:
             b.looks.append(look)

@@ -49,8 +49,9 @@ def test_a_bundle_reads_back_exactly_and_gives_the_same_claims(tmp_path):
 def test_a_bundle_joins_only_what_it_lacks_and_refuses_two_configurations_under_one_label():
     b = synthetic(seeds=range(2))
     assert b.add([record("A", 0)], {}) == 0  # finished already
-    assert b.add([record("A", 9, key="elsewhere")], {}, only_known=True) == 0  # another configuration
+    assert b.add([record("A", 9, key="elsewhere")], {}, only_known=True) == 0  # another configuration under A
     assert b.add([record("A", 9)], {}, only_known=True) == 1
+    assert b.add([record("C", 0)], {}, only_known=True) == 1  # a label the bundle lacks joins
     assert b.cpu_minutes()["A"] == pytest.approx(2.0)
     b.add([record("B", 5, key="B-other")], {"B5default": {"ade": np.zeros(40), "scene": SCENES}})
     with pytest.raises(ValueError, match="two configurations are labelled B"):

@@ -75,3 +75,26 @@ def test_a_study_killed_mid_round_resumes_from_its_bundle_and_its_claims_match_t
     # a bundle saved again reads back the same
     save(fresh, tmp_path / "again")
     assert json.loads((tmp_path / "again" / "study.json").read_text())["looks"] == b.looks
+
+
+@pytest.mark.slow
+def test_a_round_cut_short_keeps_its_finished_runs_in_the_bundle(tmp_path):
+    """The store may not survive what stops a study (a session's end, a lost machine): while a round trains its
+    finished runs join the bundle, with no look until the round is whole, and the study resumed trains the rest."""
+    args = [*study(tmp_path), "save_every_s=2"]
+    first = Running(tmp_path, args, module="ablate.sweep.decide")
+    assert first.wait_for("finished runs kept in", 600), first.output[-3000:]
+    os.killpg(first.proc.pid, signal.SIGKILL)
+    first.finish()
+    kept = load(tmp_path / "bundle")
+    assert kept.finished() and kept.looks == []  # runs kept, no look: round 1 was not whole
+    assert len(kept.finished()) < 6
+    import shutil
+
+    shutil.rmtree(tmp_path / "runs")  # the store is gone: the bundle alone carries the study on
+    again = Running(tmp_path, [*args, "max_seeds=3"], module="ablate.sweep.decide")
+    assert again.finish(600) == 0, again.output[-3000:]
+    b = load(tmp_path / "bundle")
+    assert b.looks == [{"A": [0, 1, 2], "B": [0, 1, 2]}] and len(b.finished()) == 6
+    trained = {r["config_hash"] for r in b.finished()}
+    assert {r["config_hash"] for r in kept.finished()} <= trained  # the kept runs were not trained again
