@@ -10,7 +10,7 @@ from ablate.losses import targets, total
 from ablate.models import ModelConfig, build_model
 from ablate.models.bottleneck import POOLING
 from ablate.models.build import check_compatible
-from ablate.nn import ATTENTION, fourier_basis, spatial_softmax
+from ablate.nn import ATTENTION, POSENC, fourier_basis, spatial_softmax
 from ablate.raster import RasterConfig
 from ablate.recipe import LossWeights
 from ablate.world import WorldConfig
@@ -69,14 +69,57 @@ def test_presets_hold_the_papers_modules():
     assert type(model("E").attention.logits).__name__ == "AtrousLogits"
 
 
+def one_step(m) -> list[str]:
+    """One training step of a driver on a fake batch: the parameters that got no gradient (none should)."""
+    batch = fake_batch()
+    opt = torch.optim.Adam(m.parameters(), 1e-3)
+    out = m(batch["inputs"], batch["ego_past"][:, -1, 3])
+    loss = total(out, targets(batch, m.grid, m.steps), LossWeights())[0]
+    loss.backward()
+    assert torch.isfinite(loss)
+    dead = [n for n, p in m.named_parameters() if p.grad is None or p.grad.abs().sum() == 0]
+    opt.step()
+    return dead
+
+
+# every registry entry, built into a driver and trained a step: a kind added to a registry is tested here for free
 @pytest.mark.parametrize("pooling", POOLING.names())
 def test_every_pooling_kind_trains_every_parameter(pooling):
     m = model("F", f"model.pooling={pooling}")
-    batch = fake_batch()
-    out = m(batch["inputs"], batch["ego_past"][:, -1, 3])
-    total(out, targets(batch, m.grid, m.steps), LossWeights())[0].backward()
     assert type(m.bottleneck.pool) is type(POOLING.build(pooling))
-    assert not [n for n, p in m.named_parameters() if p.grad is None or p.grad.abs().sum() == 0]
+    assert one_step(m) == []
+
+
+@pytest.mark.parametrize("kind", [k for k in ATTENTION.names() if k != "none"])
+def test_every_attention_kind_trains_every_parameter_in_both_branches(kind):
+    m = model("F", f"model.attention={kind}", f"model.object_attention={kind}")
+    assert one_step(m) == []
+
+
+@pytest.mark.parametrize("kind", POSENC.names())
+def test_every_positional_encoding_trains_every_parameter(kind):
+    assert one_step(model("F", f"model.posenc={kind}")) == []
+
+
+@pytest.mark.parametrize(("group", "registry"), [("attention", ATTENTION), ("posenc", POSENC)])
+def test_each_registry_entry_has_its_conf_file_and_each_file_an_entry(group, registry):
+    """conf/model/<group>/<name>.yaml selects `<group>: <name>`, and the names are the registry's."""
+    import yaml
+
+    from ablate.config import CONF_DIR
+
+    files = {p.stem: yaml.safe_load(p.read_text()) for p in (CONF_DIR / "model" / group).glob("*.yaml")}
+    assert sorted(files) == sorted(registry.names())
+    assert all(v[group] == name for name, v in files.items())
+
+
+def test_the_bottleneck_files_choose_registered_poolings():
+    import yaml
+
+    from ablate.config import CONF_DIR
+
+    chosen = {yaml.safe_load(p.read_text()).get("pooling") for p in (CONF_DIR / "model" / "bottleneck").glob("*.yaml")}
+    assert chosen - {None} <= set(POOLING.names()) and chosen - {None}
 
 
 def test_parameter_counts_grow_as_components_are_added():

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from ablate.config import load
+from ablate.nn import ATTENTION, POSENC
 from ablate.report.table import collect
 from helpers.train import TINY, children, store, train
 
@@ -32,9 +33,9 @@ def test_every_experiment_composes_and_changes_what_it_says(name):
 
 BAD = [
     (["variant=G"], "Could not find 'variant/G'; available options: A, B, C, D, E, F"),
-    (["model/attention=global"], "Could not find 'model/attention/global'; available options: atrous, local, mlp, none"),
+    (["model/attention=global"], f"Could not find 'model/attention/global'; available options: {', '.join(sorted(ATTENTION.names()))}"),
     (["model/bottleneck=vae"], "Could not find 'model/bottleneck/vae'; available options: bottleneck, max, none"),
-    (["model/posenc=learned"], "Could not find 'model/posenc/learned'; available options: fourier, none"),
+    (["model/posenc=learned"], f"Could not find 'model/posenc/learned'; available options: {', '.join(sorted(POSENC.names()))}"),
     (["model/perception=lstm"], "Could not find 'model/perception/lstm'; available options: none, rnn"),
     (["trainer.stepz=3"], "trainer.stepz: Key 'stepz' not in 'TrainerConfig'; did you mean 'steps'?"),
     (["varient=F"], "did you mean the config group 'variant' (variant=<option>)?"),
@@ -54,7 +55,7 @@ BAD = [
     (["seed=-1"], "seed must be >= 0, got -1"),
     (["world.expert.accel_max_mps2=0"], "world.expert.accel_max_mps2 must be > 0, got 0"),
     (["loss.perception=1e300"], "loss.perception must lie in [0, 10000], got 1e+300"),
-    (["variant=B", "model.attention=global"], "model.attention: unknown attention kind 'global'; valid: none, mlp"),
+    (["variant=B", "model.attention=global"], f"model.attention: unknown attention kind 'global'; valid: {', '.join(ATTENTION.names())}"),
     (["-m", "variant=F", "model.pooling=mean,median"], "model.pooling: unknown pooling 'median'"),
 ]
 
