@@ -3,9 +3,15 @@
 from pathlib import Path
 
 import pytest
+import torch
 
 from ablate.raster import RasterConfig
 from ablate.world import WorldConfig
+
+# The suite's models are tiny: one intra-op thread each. Two threads on two busy cores (a sweep beside the tests)
+# made one debug-size forward and backward of F take 11 s instead of 0.13 s, OpenMP spinning for its peer.
+# A fit sets its own (trainer.threads).
+torch.set_num_threads(1)
 
 
 @pytest.fixture

@@ -25,7 +25,7 @@ from ablate.models import build_model
 
 losses = {}
 for cl in (False, True):
-    seed_everything(0, 2)
+    seed_everything(0, 1)
     a = load(["variant=F", "model/feature_net=" + sys.argv[1]])
     m = build_model(a.model, a.raster, a.world)
     if cl:

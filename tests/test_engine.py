@@ -39,7 +39,7 @@ def _model(name, seed=0):
 @pytest.mark.slow
 @pytest.mark.parametrize("name, steps, lr", [("A", 500, 1e-2), ("F", 400, 3e-3)])  # F at 1e-2: 0.96 CV at 300 steps
 def test_a_small_batch_is_learnt_far_below_constant_velocity(data, name, steps, lr):
-    seed_everything(0, 2)
+    seed_everything(0, 1)
     m = _model(name)
     batch = _batch(data["train"], 4)
     opt = torch.optim.Adam(m.parameters(), lr=lr)
@@ -57,9 +57,9 @@ def test_the_default_recipe_drives_below_constant_velocity_on_a_few_hundred_samp
 
     app = load(["model/feature_net=debug", "data=smoke"])
     ds = DrivingDataset(build(app.world, app.raster, SplitConfig(0, 256), tmp_path, "train", workers=1, progress=False))
-    seed_everything(0, 2)
+    seed_everything(0, 1)
     m = build_model(app.model, app.raster, app.world)
-    cfg = TrainerConfig(steps=400, batch_size=16, eval_every=10**6, threads=2, snapshot_every=0)
+    cfg = TrainerConfig(steps=400, batch_size=16, eval_every=10**6, threads=1, snapshot_every=0)
     fit(m, ds, [ds[0]], [ds[0]], cfg, app.optim, app.loss, MemoryTracker(), app.world.dt_s)
     loader = torch.utils.data.DataLoader(ds, batch_size=64)
     ev = evaluate(m, loader, app.loss, app.world.dt_s)
@@ -71,7 +71,7 @@ def test_same_seed_same_weights(data):
     flat = lambda m: torch.cat([p.detach().flatten() for p in m.parameters()])
 
     def run(seed=3):
-        seed_everything(seed, 2)
+        seed_everything(seed, 1)
         m = _model("B", seed)
         init = flat(m).clone()
         opt = torch.optim.Adam(m.parameters(), lr=1e-3)
@@ -89,7 +89,7 @@ def test_training_without_deterministic_mode_s_nan_fill_is_bit_identical(data):
     """`seed_everything` keeps torch's deterministic algorithms but drops their NaN fill of new tensors: no op of
     the model reads a tensor before writing it, so F's steps (every component) give the same weights either way."""
     def run(fill):
-        seed_everything(5, 2)
+        seed_everything(5, 1)
         torch.utils.deterministic.fill_uninitialized_memory = fill
         m = _model("F")
         opt = torch.optim.Adam(m.parameters(), lr=1e-3)
@@ -97,7 +97,7 @@ def test_training_without_deterministic_mode_s_nan_fill_is_bit_identical(data):
             train_step(m, _batch(data["train"], 4), opt, LossWeights(), step)
         return torch.cat([p.detach().flatten() for p in m.parameters()])
 
-    seed_everything(0, 2)
+    seed_everything(0, 1)
     assert torch.are_deterministic_algorithms_enabled() and not torch.utils.deterministic.fill_uninitialized_memory
     try:
         assert torch.equal(run(True), run(False))
@@ -126,10 +126,10 @@ def test_a_diverging_run_fails_instead_of_finishing(data, tmp_path):
 
 @pytest.mark.slow
 def test_fit_logs_validation_and_test_and_saves_a_loadable_checkpoint(data, tmp_path):
-    seed_everything(0, 2)
+    seed_everything(0, 1)
     m = _model("F")
     tracker = MemoryTracker()
-    cfg = TrainerConfig(steps=4, batch_size=4, eval_every=2)
+    cfg = TrainerConfig(steps=4, batch_size=4, eval_every=2, threads=1)
     final = fit(m, data["train"], data["val"], data["test"], cfg, OptimConfig(), LossWeights(), tracker, 0.2,
                 tmp_path / "model.pt")
     steps_with_val = [s for s, v in tracker.history if "val/ade" in v]
@@ -226,17 +226,17 @@ class _StopAt(MemoryTracker):
 
 @pytest.mark.slow
 def test_a_killed_fit_resumes_from_its_snapshot_to_the_same_weights(data, tmp_path):
-    cfg = TrainerConfig(steps=7, batch_size=4, eval_every=100, snapshot_every=3)
+    cfg = TrainerConfig(steps=7, batch_size=4, eval_every=100, snapshot_every=3, threads=1)
     args = (data["train"], data["val"], data["test"], cfg, OptimConfig(), LossWeights())
-    seed_everything(0, 2)
+    seed_everything(0, 1)
     straight = _model("B")
     fit(straight, *args, MemoryTracker(), 0.2, None, tmp_path / "straight.pt")
-    seed_everything(0, 2)
+    seed_everything(0, 1)
     killed = _model("B")
     with pytest.raises(_Stop):
         fit(killed, *args, _StopAt(5), 0.2, None, tmp_path / "snap.pt")
     assert (tmp_path / "snap.pt").exists()
-    seed_everything(0, 2)
+    seed_everything(0, 1)
     resumed = _model("B")  # a fresh process: new weights, then the snapshot of step 3
     tracker = MemoryTracker()
     fit(resumed, *args, tracker, 0.2, None, tmp_path / "snap.pt")
@@ -247,7 +247,7 @@ def test_a_killed_fit_resumes_from_its_snapshot_to_the_same_weights(data, tmp_pa
 
 def test_a_corrupt_snapshot_is_reported_in_one_line(data, tmp_path):
     (tmp_path / "snap.pt").write_bytes(b"not a snapshot")
-    cfg = TrainerConfig(steps=2, batch_size=4, eval_every=100, snapshot_every=1)
+    cfg = TrainerConfig(steps=2, batch_size=4, eval_every=100, snapshot_every=1, threads=1)
     with pytest.raises(OSError, match=r"snapshot .*snap.pt is unreadable .*; delete it to start this job over"):
         fit(_model("A"), data["train"], data["val"], data["test"], cfg, OptimConfig(), LossWeights(), MemoryTracker(),
             0.2, None, tmp_path / "snap.pt")
@@ -263,7 +263,7 @@ def test_bf16_is_refused_on_the_cpu():
 @pytest.mark.skipif(torch.cuda.is_available(), reason="a GPU is present: auto means cuda here")
 def test_the_gpu_preset_without_a_gpu_trains_on_the_cpu_in_fp32_and_says_so(data, caplog):
     m = _model("F")  # the debug FeatureNet: channels_last crashes its backward on a CPU, so it trains contiguous
-    cfg = TrainerConfig(steps=1, batch_size=4, eval_every=100, device="auto", precision="bf16", channels_last=True)
+    cfg = TrainerConfig(steps=1, batch_size=4, eval_every=100, device="auto", precision="bf16", channels_last=True, threads=1)
     with caplog.at_level("WARNING", logger="ablate.engine"):
         final = fit(m, data["train"], data["val"], data["test"], cfg, OptimConfig(), LossWeights(), MemoryTracker(), 0.2)
     assert math.isfinite(final["test/ade"]) and next(m.parameters()).dtype == torch.float32
@@ -274,7 +274,7 @@ def test_the_gpu_preset_without_a_gpu_trains_on_the_cpu_in_fp32_and_says_so(data
 
 def test_the_subset_metrics_are_the_per_sample_values_averaged_over_each_subset(data):
     """decision_* and rest_* (ADE, constant velocity's, each decoder's) recompute from the per-sample values."""
-    seed_everything(0, 2)
+    seed_everything(0, 1)
     m = _model("A")
     samples: dict = {}
     ev = evaluate(m, [_batch(data["train"], 8)], LossWeights(), 0.2, samples=samples)
