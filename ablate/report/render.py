@@ -91,7 +91,9 @@ def to_latex(rep: Report, names=None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _bars(rep: Report, cols: list[str], path: Path, ncols: int, width: float, height: float, colours: bool) -> Path:
+def figure(rep: Report, cols: list[str], ncols: int, width: float, height: float):
+    """Bars per column, one colour per row, error bars the 95 % interval over seeds (none for one seed), "n/a"
+    where a row has no value: a matplotlib figure, for `fig6` and `bar_chart` to save."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -109,16 +111,23 @@ def _bars(rep: Report, cols: list[str], path: Path, ncols: int, width: float, he
         cells = [rep.rows[v][k] for v in rows]
         x = list(range(len(rows)))
         means = [c.mean if c.n else 0.0 for c in cells]
-        err = [c.ci95 if c.n > 1 else 0.0 for c in cells]  # the 95 % interval over seeds; none for one seed
-        ax.bar(x, means, yerr=err, capsize=3, color=[palette(j % 10) if colours else "#4c72b0" for j in x])
+        err = [c.ci95 if c.n > 1 else 0.0 for c in cells]
+        ax.bar(x, means, yerr=err, capsize=3, color=[palette(j % 10) for j in x])
         top = max([m + e for m, e in zip(means, err) if m] or [1.0])
         for j, c in zip(x, cells):
             if not c.n:  # a variant without attention: no bar that reads as 0
                 ax.text(j, top * 0.02, "n/a", ha="center", va="bottom", fontsize=7, color="#666")
-        ax.set_xticks(x, rows, rotation=30 if max(map(len, rows)) > 2 else 0, ha="right" if max(map(len, rows)) > 2 else "center")
+        long = max(map(len, rows)) > 2
+        ax.set_xticks(x, rows, rotation=30 if long else 0, ha="right" if long else "center")
         ax.set_title(METRICS[k][0], fontsize=8)
         ax.tick_params(labelsize=7)
     fig.tight_layout()
+    return fig
+
+
+def _save(fig, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
@@ -127,14 +136,13 @@ def _bars(rep: Report, cols: list[str], path: Path, ncols: int, width: float, he
 def fig6(rep: Report, path: Path) -> Path:
     """The paper's Fig. 6: ADE, FDE, collision and attention entropy side by side, one colour per configuration,
     error bars the 95 % interval over seeds, "n/a" where a configuration has no attention."""
-    cols = [k for k in FIG6 if k in METRICS]
-    return _bars(rep, cols, path, ncols=len(cols), width=2.6, height=2.4, colours=True)
+    return _save(figure(rep, list(FIG6), ncols=len(FIG6), width=2.6, height=2.4), path)
 
 
 def bar_chart(rep: Report, path: Path) -> Path:
     """Every column of the table as a bar chart (beside Fig. 6)."""
     cols = columns(rep)
-    return _bars(rep, cols, path, ncols=min(4, max(1, len(cols))), width=2.4, height=2.1, colours=True)
+    return _save(figure(rep, cols, ncols=min(4, max(1, len(cols))), width=2.4, height=2.1), path)
 
 
 CLAIMS = Path(__file__).resolve().parents[2] / "conf" / "claims" / "paper.yaml"

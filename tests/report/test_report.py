@@ -107,6 +107,27 @@ def test_the_columns_are_the_compact_set_unless_chosen():
         pick(rep, "adee")
 
 
+def test_fig6_is_the_papers_four_panels_one_colour_per_row_95_intervals_and_na():
+    from ablate.report.render import figure
+    from ablate.report.table import FIG6
+
+    rows = {v: {**{k: Cell([]) for k in METRICS}, "test.ade": Cell(ade), "test.fde": Cell([2 * x for x in ade]),
+                "test.collision_m2": Cell([0.001] * len(ade)), "test.entropy_norm": Cell(ent)}
+            for v, ade, ent in (("A", [0.30, 0.32], []), ("F", [0.25, 0.27, 0.29], [0.4, 0.5, 0.6]))}
+    rep = Report(rows, [])
+    fig = figure(rep, list(FIG6), ncols=4, width=2.6, height=2.4)
+    axes = fig.axes
+    assert [ax.get_title() for ax in axes] == ["ADE (m)", "FDE (m)", "collision (m²)", "S/log l"]
+    bars = [b for b in axes[0].patches]
+    assert len({b.get_facecolor() for b in bars}) == 2  # one colour per row
+    segs = axes[0].collections[0].get_segments()  # the error bars: the 95 % interval over seeds
+    assert [abs(s[1][1] - s[0][1]) / 2 for s in segs] == pytest.approx([rows[v]["test.ade"].ci95 for v in ("A", "F")])
+    assert [t.get_text() for t in axes[3].texts] == ["n/a"]  # A has no attention: no bar that reads as 0
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
 def test_latex_is_booktabs_escapes_and_bolds_the_best():
     tex = to_latex(three(), "ade,collision_rate")
     assert tex.startswith(r"\begin{tabular}{lcc}") and r"\toprule" in tex and tex.rstrip().endswith(r"\end{tabular}")
