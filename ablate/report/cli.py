@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
                     "times, metrics and per-sample test metrics: a few MB to commit) to FOLDER")
     ap.add_argument("--columns", metavar="LIST", help="the Markdown's and the LaTeX's columns, comma-separated metric "
                     "keys (`ade,fde,collision_m2,entropy_norm`; `test.` optional), or `all`; default: the compact set "
-                    "(ablate.report.render.COMPACT); the CSV keeps every column")
+                    "(ablate.report.table.COMPACT); the CSV keeps every column")
     ap.add_argument("--html", action="store_true", help="also write the sweep's page (index.html: tables, galleries, "
                     "counterfactuals, failure cases); a sweep writes it when it ends")
     args = ap.parse_args(argv)
