@@ -37,7 +37,8 @@ def as_user(monkeypatch, user: str, password: str) -> None:
 @pytest.mark.slow
 def test_wrong_credentials_are_one_line_and_exit_2(server, tmp_path, monkeypatch):
     as_user(monkeypatch, "admin", "not-the-password")
-    res = train(tmp_path, "variant=A", *TINY, "tracking=server", f"tracking.uri={server.uri}")
+    res = train(tmp_path, "variant=A", *TINY, "tracking=server", f"tracking.uri={server.uri}",
+                "tracking.timeout_s=30")  # what a loaded server answers in time: the test is about permissions
     last = res.stderr.strip().splitlines()[-1]
     assert res.returncode == 2 and last.startswith("ablate-train: error: the tracking server") and \
         "refused the credentials" in last, res.stderr[-2000:]
@@ -49,7 +50,8 @@ def test_a_user_that_may_only_read_cannot_start_a_sweep_and_is_told_so(server, t
     call(server, "experiments/create", {"name": "ablate"})
     call(server, "users/create", {"username": "reader", "password": "reader-pass-1234"})  # default: READ
     as_user(monkeypatch, "reader", "reader-pass-1234")
-    res = train(tmp_path, "-m", "variant=A,B", *TINY, "tracking=server", f"tracking.uri={server.uri}")
+    res = train(tmp_path, "-m", "variant=A,B", *TINY, "tracking=server", f"tracking.uri={server.uri}",
+                "tracking.timeout_s=30")  # what a loaded server answers in time: the test is about permissions
     last = res.stderr.strip().splitlines()[-1]
     assert res.returncode == 2 and "refused to create the sweep's run" in last and "Permission denied" in last, \
         res.stderr[-2000:]
