@@ -241,13 +241,20 @@ GRAMMAR = [  # valid Hydra override grammar: the preflight reads it the way Hydr
 ]
 
 
+@pytest.fixture(scope="module")
+def one_store(tmp_path_factory):
+    """One tracking store for the grammar cases: a fresh store's migrations cost seconds, and they test none."""
+    return tmp_path_factory.mktemp("grammar") / "runs"
+
+
 @pytest.mark.parametrize("args, base, swept", GRAMMAR, ids=[" ".join(a) for a, _, _ in GRAMMAR])
-def test_the_preflight_reads_overrides_with_hydras_grammar_and_accepts_them(tmp_path, args, base, swept, capsys):
+def test_the_preflight_reads_overrides_with_hydras_grammar_and_accepts_them(tmp_path, one_store, args, base, swept,
+                                                                            capsys):
     from ablate.preflight import expand, preflight
 
     got_base, got_hydra, got_swept = expand(args + ["hydra/launcher=local", "hydra.sweep.dir=/tmp/x"])
     assert (got_base, got_hydra, got_swept) == (base, ["hydra/launcher=local", "hydra.sweep.dir=/tmp/x"], swept)
-    preflight([f"data.root={tmp_path}/cache", f"tracking.root={tmp_path}/runs", *args])  # no SystemExit
+    preflight([f"data.root={tmp_path}/cache", f"tracking.root={one_store}", *args])  # no SystemExit
     assert not (tmp_path / "cache").exists()
 
 
