@@ -1,4 +1,4 @@
-"""The table model of a sweep, shared by the report's renderers (report.py) and the page (html.py): the metrics
+"""The table model of a sweep, shared by the report's renderers (render.py) and the page (html.py): the metrics
 and their directions, the cells over seeds, the collection from MLflow, the best per column, the per-kind and
 diagnostics tables."""
 
