@@ -38,9 +38,6 @@ class Bundle:
     def finished(self) -> list[dict]:
         return [r for r in self.runs if r["status"] == "FINISHED"]
 
-    def keys(self) -> set[str]:
-        return {r["config_key"] for r in self.runs}
-
     def add(self, runs: list[dict], samples: dict[str, dict[str, np.ndarray]], only_known: bool = False) -> int:
         """Join runs (and their samples) not yet here: a FINISHED run of a config hash the bundle lacks, or one
         that replaces an unfinished record of it. only_known: a run whose label the bundle has joins only with that
