@@ -89,10 +89,12 @@ def labels(cfg: ClaimsConfig) -> list[str]:
 
 
 def plan_round(results: list[Result] | None, have: dict[str, list[int]], cfg: ClaimsConfig, max_seeds: int,
-               per_round: int) -> dict[str, list[int]]:
+               per_round: int, looked: dict[str, list[int]] | None = None) -> dict[str, list[int]]:
     """The seeds each configuration should have after the next round: the first round gives every configuration
     max(min_seeds, per_round) seeds; later rounds add per_round seeds (up to max_seeds) to the configurations an
-    undecided claim compares. {}: nothing left to train."""
+    undecided claim compares, counted from the seeds both had at the last look (`looked`; None: the claim's seeds),
+    so that a study resumed mid-round, whose bundle already keeps some of the round's runs, plans the same round
+    again. {}: nothing left to train."""
     if results is None:
         first = list(range(min(max_seeds, max(cfg.min_seeds, per_round))))
         return {v: first for v in labels(cfg)}
@@ -100,7 +102,7 @@ def plan_round(results: list[Result] | None, have: dict[str, list[int]], cfg: Cl
     for r in results:
         if r.verdict != "inconclusive":
             continue
-        n = len(r.seeds)
+        n = len(r.seeds) if looked is None else len(set(looked.get(r.claim.a, [])) & set(looked.get(r.claim.b, [])))
         if n >= max_seeds:
             continue
         target = list(range(min(max_seeds, max(n + per_round, cfg.min_seeds))))
@@ -176,9 +178,14 @@ def run(s: Settings) -> int:
     results = evaluate(b)
     while True:
         have = look_of(b)
-        target = plan_round(results, have, cfg, s.max_seeds, s.seeds_per_round)
+        target = plan_round(results, have, cfg, s.max_seeds, s.seeds_per_round, b.looks[-1] if b.looks else None)
         jobs = {v: sorted(set(seeds) - set(have.get(v, []))) for v, seeds in target.items()}
         jobs = {v: seeds for v, seeds in jobs.items() if seeds}
+        if not jobs and b.looks and have != b.looks[-1]:  # the round's runs were all kept, its look not yet taken
+            b.looks.append(have)
+            save(b, s.bundle)
+            results = evaluate(b)
+            continue
         if not jobs:
             why = "every claim is decided" if results and all(r.verdict != "inconclusive" for r in results) else \
                 f"the undecided claims have max_seeds={s.max_seeds} seeds"

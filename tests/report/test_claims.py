@@ -251,3 +251,17 @@ def test_two_thousand_studies_keep_false_holds_at_alpha_and_show_their_power(cap
     assert false_holds <= 0.05 + 2 * se
     assert false_contra <= 0.05 + 2 * se
     assert power_one > 0.5  # a 1-SD effect: most studies find it within 12 seeds
+
+
+def test_a_study_resumed_mid_round_plans_the_same_round():
+    """A study stopped mid-round keeps the round's finished runs in its bundle; resumed, it must train what the round
+    still lacks, counted from the seeds of the last look, not add a whole round on top of the runs it kept."""
+    cfg = ClaimsConfig(0.05, 3, [Claim("one", "ade", "B", "A", "greater", family="primary")], {"ade": Sesoi(0.01, "t")})
+    rng = np.random.default_rng(0)
+    data = {v: {s: {"ade": np.array([rng.normal()]), "scene": np.array([0])} for s in range(5)} for v in "AB"}
+    looked = {"A": [0, 1, 2], "B": [0, 1, 2]}
+    results = evaluate_claims(data, cfg, KINDS, [looked], 12, needs=False)
+    assert results[0].verdict == "inconclusive" and len(results[0].seeds) == 5
+    have = {v: list(range(5)) for v in "AB"}
+    assert plan_round(results, have, cfg, 12, 3, looked) == {"A": list(range(6)), "B": list(range(6))}
+    assert plan_round(results, have, cfg, 12, 3) == {"A": list(range(8)), "B": list(range(8))}  # counted from 5
