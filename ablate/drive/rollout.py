@@ -119,10 +119,7 @@ class Drive(Sim):
         return poses
 
     def _ended(self) -> str | None:
-        ego = ego_box(self.tracks[0, self.step], self.result.dims[0])
-        p, dims = self.tracks[1:, self.step], self.result.dims[1:]
-        others = box_corners(p[:, 0], p[:, 1], p[:, 2], dims[:, 0], dims[:, 1])
-        if len(others) and convex_overlap(ego[None], others).any():
+        if contact(self.tracks, self.result.dims, self.step - 1, between_only=True) is not None:
             return "collision"
         if not on_drivable(ego_box(self.tracks[0, self.step], self.result.dims[0] - 2 * OFFROAD_TOL_M),
                            self._drivable).all():
@@ -131,6 +128,38 @@ class Drive(Sim):
 
 
 OFFROAD_TOL_M = 0.1  # a corner this close to the road's edge is on it (the lanes' polygons are chords of curves)
+
+
+SUBSTEPS = 5  # contact is looked for this many times per step (every 0.04 s at 5 Hz): between the recorded poses too
+
+
+def contact(tracks: np.ndarray, dims: np.ndarray, step: int, between_only: bool = False) -> tuple[float, int] | None:
+    """The first contact of the ego with another agent from `step` to `step + 1` (the last step: at it alone):
+    (the fraction of the step, the other's index in `tracks`), or None. Poses between the two recorded ones are
+    interpolated (`poses_between`), so a contact shorter than a step, a corner clipped between two samples, is
+    not missed. `between_only`: leave `step` itself out (it was checked before)."""
+    last = step + 1 >= tracks.shape[1]
+    fracs = np.zeros(1) if last else np.arange(1 if between_only else 0, SUBSTEPS + 1) / SUBSTEPS
+    if len(tracks) < 2:
+        return None
+    p = poses_between(tracks, step, fracs)  # (S, N, 4)
+    ego = box_corners(p[:, 0, 0], p[:, 0, 1], p[:, 0, 2], dims[0, 0], dims[0, 1])  # (S, 4, 2)
+    others = box_corners(p[:, 1:, 0], p[:, 1:, 1], p[:, 1:, 2], dims[1:, 0], dims[1:, 1])  # (S, N - 1, 4, 2)
+    hit = convex_overlap(ego[:, None], others)  # (S, N - 1)
+    if not hit.any():
+        return None
+    k, j = np.argwhere(hit)[0]
+    return float(fracs[k]), int(j) + 1
+
+
+def poses_between(tracks: np.ndarray, step: int, fracs: np.ndarray) -> np.ndarray:
+    """Every agent's pose (S, N, 4) at each fraction of the way from `step` to `step + 1`: position, heading
+    (the short way round) and speed linearly; the last step stays where it is."""
+    a = tracks[:, step]
+    b = a if step + 1 >= tracks.shape[1] else tracks[:, step + 1]
+    delta = b - a
+    delta[:, 2] = (delta[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    return a[None] + np.asarray(fracs, dtype=np.float64)[:, None, None] * delta[None]
 
 
 def ego_box(pose: np.ndarray, dims: np.ndarray) -> np.ndarray:

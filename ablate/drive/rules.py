@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ablate.drive.rollout import OFFROAD_TOL_M, Drive, ego_box, on_drivable
+from ablate.drive.rollout import OFFROAD_TOL_M, Drive, contact, on_drivable, poses_between
 from ablate.world.geometry import box_corners, convex_overlap
 from ablate.world.map import LIGHT_STATES
 
@@ -90,21 +90,21 @@ def judge(drive: Drive, reference: Drive, stuck_s: float = 3.0) -> dict[str, flo
 
 
 def _first_collision(drive: Drive, T: slice) -> tuple[int, bool] | None:
-    """(step, at fault) of the first contact with any other agent. Not at fault: hit from behind (the other's
-    centre behind the ego's and heading the same way) or hit by a moving agent while standing still."""
-    dims = drive.result.dims
+    """(step, at fault) of the first contact with any other agent, looked for between the recorded steps too
+    (`rollout.contact`). Not at fault: hit from behind (the other's centre behind the ego's and heading the same
+    way, faster) or hit by a moving agent while standing still."""
     for step in range(T.start, T.stop):
-        ego = ego_box(drive.tracks[0, step], dims[0])
-        p = drive.tracks[1:, step]
-        others = box_corners(p[:, 0], p[:, 1], p[:, 2], dims[1:, 0], dims[1:, 1])
-        touching = np.nonzero(convex_overlap(ego[None], others))[0] if len(others) else np.zeros(0, int)
-        for j in touching:
-            x, y, yaw, v = drive.tracks[0, step]
-            o = drive.tracks[1 + j, step]
-            ahead = (o[0] - x) * np.cos(yaw) + (o[1] - y) * np.sin(yaw)
-            same_way = np.cos(o[2] - yaw) > 0.7
-            behind = ahead < 0 and same_way and o[3] > v
-            return step, not (behind or (v < STOPPED_MPS and o[3] > STOPPED_MPS))
+        found = contact(drive.tracks, drive.result.dims, step)
+        if found is None:
+            continue
+        frac, j = found
+        p = poses_between(drive.tracks, step, np.array([frac]))[0]
+        x, y, yaw, v = p[0]
+        o = p[j]
+        ahead = (o[0] - x) * np.cos(yaw) + (o[1] - y) * np.sin(yaw)
+        same_way = np.cos(o[2] - yaw) > 0.7
+        behind = ahead < 0 and same_way and o[3] > v
+        return step, not (behind or (v < STOPPED_MPS and o[3] > STOPPED_MPS))
     return None
 
 

@@ -8,7 +8,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ablate.world.config import WorldConfig, check_kind
-from ablate.world.geometry import Path, arc_points
+from ablate.world.geometry import Path, arc_points, points_in_polygon
 from ablate.world.map import (
     Crosswalk,
     Road,
@@ -25,6 +25,7 @@ ROAD_HALF_M = 200.0  # every road runs this far either side of its scene's centr
 EGO_LENGTH_M, EGO_WIDTH_M = 4.6, 1.9
 YELLOW_S, ALL_RED_S = 4.0, 2.0
 PED_SIZE_M = 0.6
+KERB_M, MIN_WALK_M = 1.0, 5.0  # a sidewalk walk ends this far before a road it would cross; a shorter one is dropped
 WAIT_PROB = 0.3  # share of stop-kind scenes whose ego is already at rest when the simulation starts
 
 
@@ -187,9 +188,25 @@ class Builder:
             if rng.random() < 0.5:
                 walk = walk.reversed()
             s_on = float(walk.project(np.array(ref.pose(s, d)[0:2]))[0][0])
-            walk = walk.slice(s_on, walk.length)
+            walk = self.to_kerb(walk.slice(s_on, walk.length))
+            if walk is None:
+                continue
             speed = 0.0 if rng.random() < 0.3 else float(rng.uniform(0.8, 1.6))
             self.place_pedestrian(walk, speed)
+
+    def to_kerb(self, walk: Path) -> Path | None:
+        """A sidewalk walk up to the kerb of the first road it would cross (a crossing road, a side road): only the
+        pedestrians of a crosswalk step onto the road, so every other one stays off the expert's way. None: the
+        walk starts on a road or reaches a kerb within its first metres."""
+        s = np.arange(0.0, walk.length, 0.5)
+        x, y, _ = walk.pose(s)
+        on = np.zeros(len(s), dtype=bool)
+        for poly in self.m.drivable_polygons():
+            on |= points_in_polygon(np.stack([x, y], 1), poly)
+        if not on.any():
+            return walk
+        end = float(s[int(np.argmax(on))]) - KERB_M
+        return walk.slice(0.0, end) if end >= MIN_WALK_M else None
 
     def finish(self) -> ScenarioSpec:
         return ScenarioSpec(self.seed, self.kind, self.mode, self.m, self.ego, self.agents, self.s_now)

@@ -239,8 +239,8 @@ class Sim:
     def _yield_terms(self, poses: np.ndarray, v0: float) -> list[Term]:
         ego, out = self.ego, []
         for j, e_in, e_out, o_in, o_out in self.conflicts:
-            if ego.front > e_in - 0.5:
-                return []  # committed
+            if ego.front + ego.v**2 / (2 * self.ecfg.decel_max_mps2) > e_in:
+                return []  # committed: it can no longer stop before the conflict (creeping up to it, it still can)
             vj = self.vehicles[j]
             if vj.s - vj.L / 2 > o_out:
                 continue

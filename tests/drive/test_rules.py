@@ -9,6 +9,7 @@ import pytest
 from ablate.drive.rollout import Drive, Expert, run
 from ablate.drive.rules import RULES, judge
 from ablate.world import WorldConfig
+from ablate.world.geometry import box_corners, convex_overlap
 from ablate.world.scenarios import build_spec
 
 QUIET = WorldConfig(distractor_vehicles=[0, 0], distractor_parked=[0, 0], distractor_pedestrians=[0, 0], mix_prob=0.0)
@@ -110,3 +111,31 @@ def test_driving_onto_a_crosswalk_a_pedestrian_is_crossing():
     seed = _first(kind, crossing_ahead)
     rules = fired(handmade(seed, kind, lambda t: 3.0 * t))
     assert "crosswalk_yield" in rules and rules <= {"crosswalk_yield", "collision", "collision_at_fault"}, rules
+
+
+def test_a_contact_between_two_recorded_steps_is_a_collision():
+    """A car crossing the ego's path at speed can sit clear of it at both recorded steps and still pass through its
+    box in between: the collision is found between the samples, at the right time, with the right agent."""
+    from ablate.drive.rollout import contact
+
+    dims = np.array([[4.6, 1.9], [4.6, 1.9]])
+    tracks = np.zeros((2, 3, 4))
+    tracks[0, :, 3] = 0.0  # the ego stands at the origin, heading east
+    tracks[1, :, :] = [[2.0, -4.0, np.pi / 2, 30.0], [2.0, 4.0, np.pi / 2, 30.0], [2.0, 10.0, np.pi / 2, 30.0]]
+    assert not convex_overlap(box_corners(*tracks[0, 0, :3], 4.6, 1.9)[None],
+                              box_corners(tracks[1, :2, 0], tracks[1, :2, 1], tracks[1, :2, 2], 4.6, 1.9)).any()
+    frac, j = contact(tracks, dims, 0)
+    assert j == 1 and 0 < frac < 1
+    assert contact(tracks, dims, 1) is None  # from y = 4 on it has gone by
+
+
+@pytest.mark.slow  # seconds
+@pytest.mark.parametrize("seed", [2000180, 2000234])
+def test_the_expert_breaks_no_rule_where_it_touched_others_between_steps(seed):
+    """Two test scenes where the expert touched another agent between the 5 Hz steps, seen only once contact was
+    looked for between them: a sidewalk pedestrian walking across the side road the ego turned into (walks now end
+    at the kerb), and a left turn that went on after creeping past the point where it still yielded (it yields
+    until it can no longer stop before the conflict)."""
+    cfg = WorldConfig()
+    d = run([build_spec(seed, cfg, None)], cfg, Expert(), HORIZON_S)[0]
+    assert d.end is None and fired(judge(d, d)) == set()

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ablate.drive.rollout import contact
 from ablate.world import Scene
-from ablate.world.geometry import box_corners, convex_overlap, points_in_polygon
+from ablate.world.geometry import box_corners, points_in_polygon
 
 
 def violations(scene: Scene) -> list[str]:
@@ -31,12 +32,13 @@ def violations(scene: Scene) -> list[str]:
                 if not before.any() and front[0] < s_line - 4.0:
                     out.append(f"no full stop at stop sign {line.id} (crossed at t={sim.times[k + 1]:.1f})")
     ego_boxes = box_corners(ego[:, 0], ego[:, 1], ego[:, 2], L, W)  # (T, 4, 2)
+    for step in range(len(sim.times)):  # between the recorded steps too
+        if (hit := contact(sim.tracks, sim.dims, step)) is not None:
+            k = hit[1]
+            out.append(f"overlaps {sim.types[k]} {sim.ids[k]} at t={sim.times[step] + hit[0] * cfg.dt_s:.2f}")
+            break
     for k in range(1, len(sim.ids)):
         tr = sim.tracks[k]
-        boxes = box_corners(tr[:, 0], tr[:, 1], tr[:, 2], *sim.dims[k])
-        hit = convex_overlap(ego_boxes, boxes)
-        if hit.any():
-            out.append(f"overlaps {sim.types[k]} {sim.ids[k]} at t={sim.times[hit.argmax()]:.1f}")
         if sim.types[k] == "vehicle":
             s_j, d_j = sim.route.project(tr[:, :2])
             gap = s_j - s - (L + sim.dims[k][0]) / 2
