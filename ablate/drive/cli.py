@@ -1,7 +1,7 @@
 """`ablate-drive`: drive a policy closed loop over the first test scenes and print the table.
 
-    ablate-drive --policy expert|cv|<run id> [--scenes N] [--horizon S] [overrides ...]
-    ablate-drive --parent <sweep run id> [--scenes N]
+    ablate-drive --policy expert|cv|idm|<run id> [--scenes N] [--horizon S] [--suite nudge,recover,...|all] [overrides ...]
+    ablate-drive --parent <sweep run id> [--scenes N] [--suite ...]
 
 A trained run is rebuilt from its logged config and checkpoint, driven, and its closed_loop.* metrics and the
 per-scene rows (closed_loop/scenes.csv) are logged to it. The references' world comes from the config and the
@@ -94,19 +94,28 @@ def drive_run(name: str, app, model, cl, out: Path):
 
         drive_strips(policy, world, app.raster, model.grid.stride, app.interpret.panel_seed, cl.horizon_s,
                      cl.strip_every, app.interpret.tile_px, out)
+    text = evaluate.table([*refs, mine])
+    if cl.suites:
+        rates = evaluate.suites([*evaluate.reference_policies(cl.references), policy], world, app.data.test.seed_start, cl)
+        for who, m in rates.items():
+            metrics.update(m if who == name else {k.replace("closed_loop.", f"closed_loop_ref.{who}.", 1): x
+                                                  for k, x in m.items()})
+        text += "\n\nstress suites, the share of scenes passed:\n" + evaluate.suite_table(rates, cl.suites)
     per_scene = {f"closed_loop_{m}": np.array([r[m] for r in mine.rows], np.float32) for m in METRICS}
     per_scene["closed_loop_kind"] = np.array([KINDS.index(k) for k in sc.kinds], np.int64)  # for `where: <kind>`
     per_scene["closed_loop_scene"] = np.array(sc.seeds, np.int64)  # the world seed of each drive: the pairing key
-    return evaluate.table([*refs, mine]), metrics, csv.parent, per_scene
+    return text, metrics, csv.parent, per_scene
 
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="ablate-drive", description=__doc__.split("\n\n")[0])
     who = p.add_mutually_exclusive_group(required=True)
-    who.add_argument("--policy", help="expert, cv, or a trained run's id")
+    who.add_argument("--policy", help="expert, cv, idm, or a trained run's id")
     who.add_argument("--parent", help="a sweep's parent run id: drive each of its FINISHED children")
     p.add_argument("--scenes", type=int, default=None, help="test scenes to drive (default: closed_loop.scenes)")
     p.add_argument("--horizon", type=float, default=None, help="seconds per scene (default: closed_loop.horizon_s)")
+    p.add_argument("--suite", default=None, help="also drive stress suites: nudge,recover,slow_car,stop_sign,red_light "
+                   "(comma-separated) or all (default: closed_loop.suites)")
     p.add_argument("--out", default=None, help="where scenes.csv goes (default: <tracking.root>/drive/<policy>)")
     p.add_argument("overrides", nargs="*", help="config overrides (tracking.root=..., data=default, closed_loop.batch=...)")
     a = p.parse_args(argv)
@@ -132,6 +141,10 @@ def _main(a) -> tuple[str, str]:
         app = load(a.overrides)
         cl = dataclasses.asdict(app.closed_loop)
         cl.update({k: v for k, v in (("scenes", a.scenes), ("horizon_s", a.horizon)) if v is not None})
+        if a.suite:
+            from ablate.drive.suites import SUITES
+
+            cl["suites"] = list(SUITES) if a.suite == "all" else a.suite.split(",")
         cfg = ClosedLoopConfig(**cl)
     except (ConfigError, ValueError) as err:
         raise DriveError(str(err)) from None
@@ -148,7 +161,12 @@ def _main(a) -> tuple[str, str]:
         sc = evaluate.scenes(world, app.data.test.seed_start, cfg)
         refs = evaluate.references(world, sc, dataclasses.replace(cfg, references=list(dict.fromkeys(["expert", a.policy]))))
         out = evaluate.write_rows(Path(a.out or root / "drive" / a.policy) / "scenes.csv", sc, refs)
-        return evaluate.table(refs), f"per scene: {out}"
+        text = evaluate.table(refs)
+        if cfg.suites:
+            names = list(dict.fromkeys(["expert", a.policy]))
+            rates = evaluate.suites(evaluate.reference_policies(names), world, app.data.test.seed_start, cfg)
+            text += "\n\nstress suites, the share of scenes passed:\n" + evaluate.suite_table(rates, cfg.suites)
+        return text, f"per scene: {out}"
     try:
         store = open_store(app.tracking)
     except TrackingError as err:

@@ -7,14 +7,14 @@ from typing import ClassVar
 
 from ablate.world.scene import MAX_EPISODE_S
 
-POLICIES = ("expert", "cv")  # the references; a trained run is named by its run id
+POLICIES = ("expert", "cv", "idm")  # the references; a trained run is named by its run id
 
 
 @dataclass
 class ClosedLoopConfig:
     RANGES: ClassVar[dict[str, str]] = {
         "scenes": ">= 1", "horizon_s": "> 0", "track_step": ">= 1", "stuck_s": "> 0", "batch": ">= 1",
-        "counterfactuals": ">= 0", "strip_every": ">= 1"
+        "counterfactuals": ">= 0", "strip_every": ">= 1", "suite_scenes": ">= 1"
     }
     enabled: bool = False  # drive every trained run after its test evaluation (its metrics: closed_loop.*)
     scenes: int = 200  # the first test-split seeds
@@ -26,6 +26,8 @@ class ClosedLoopConfig:
     counterfactuals: int = 20  # of the driven scenes whose cause at t = 0 can be removed, this many are driven without it
     strips: bool = True  # models with attention: a picture strip of the panel scene of every kind, driven
     strip_every: int = 5  # steps between the strip's tiles
+    suites: list[str] = field(default_factory=list)  # stress suites also driven (ablate/drive/suites.py): nudge, ...
+    suite_scenes: int = 20  # scenes per suite
 
     def __post_init__(self) -> None:
         if self.scenes < 1:
@@ -39,6 +41,14 @@ class ClosedLoopConfig:
             raise ValueError(f"closed_loop.counterfactuals must be >= 0, got {self.counterfactuals}")
         if self.stuck_s <= 0:
             raise ValueError(f"closed_loop.stuck_s must be positive, got {self.stuck_s}")
+        if self.suite_scenes < 1:
+            raise ValueError(f"closed_loop.suite_scenes must be >= 1, got {self.suite_scenes}")
+        from ablate.drive.suites import SuiteError, check
+
+        try:
+            check(self.suites)
+        except SuiteError as err:
+            raise ValueError(f"closed_loop.suites: {err}") from None
         unknown = [r for r in self.references if r not in POLICIES]
         if unknown:
             raise ValueError(f"closed_loop.references: unknown policy {unknown[0]!r}; choose from {', '.join(POLICIES)}")

@@ -4,17 +4,22 @@ aggregate; the per-scene rows go to a CSV beside the metrics."""
 from __future__ import annotations
 
 import csv
+import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ablate.drive.causes import AttentionOverDrive, counterfactual_metrics, removable, without
 from ablate.drive.config import ClosedLoopConfig
+from ablate.drive.planner import IDMPlanner
 from ablate.drive.rollout import ConstantVelocity, Drive, Expert, ModelPolicy, Policy, run
 from ablate.drive.rules import METRICS, RULES, aggregate, judge
 from ablate.world.config import WorldConfig
 from ablate.world.scenarios import build_spec
 from ablate.world.scene import Scene
+from ablate.world.spec import ScenarioSpec
+
+log = logging.getLogger("ablate.drive")
 
 HEADLINE = ("score", "collision_at_fault", "offroad", "red_light", "stop_sign", "crosswalk_yield", "speeding",
             "stuck", "progress", "ttc_min_s", "jerk_max")
@@ -41,8 +46,10 @@ class Scenes:
     reference: Drives
 
 
-def scenes(world: WorldConfig, first_seed: int, cfg: ClosedLoopConfig) -> Scenes:
-    specs = [build_spec(first_seed + i, world, None) for i in range(cfg.scenes)]
+def scenes(world: WorldConfig, first_seed: int, cfg: ClosedLoopConfig, specs: list[ScenarioSpec] | None = None) -> Scenes:
+    """The first closed_loop.scenes scenes from `first_seed` (or the `specs` given: a suite's), with the expert's
+    drives of them."""
+    specs = specs if specs is not None else [build_spec(first_seed + i, world, None) for i in range(cfg.scenes)]
     t0 = time.perf_counter()
     ref = run(specs, world, Expert(), cfg.horizon_s, cfg.track_step, cfg.batch)
     seconds = time.perf_counter() - t0
@@ -64,9 +71,37 @@ def drive(policy: Policy, world: WorldConfig, sc: Scenes, cfg: ClosedLoopConfig,
     return Drives(policy.name, rows, aggregate(rows, sc.kinds, sc.causes), drives, seconds)
 
 
+def reference_policies(names: list[str]) -> list[Policy]:
+    """The reference policies by name (drive/config.py's POLICIES), fresh."""
+    make: dict[str, type] = {"expert": Expert, "cv": ConstantVelocity, "idm": IDMPlanner}
+    return [make[n]() for n in names]
+
+
 def references(world: WorldConfig, sc: Scenes, cfg: ClosedLoopConfig) -> list[Drives]:
-    policies: dict[str, Policy] = {"expert": Expert(), "cv": ConstantVelocity()}
-    return [drive(policies[name], world, sc, cfg) for name in cfg.references]
+    return [drive(p, world, sc, cfg) for p in reference_policies(cfg.references)]
+
+
+def suites(policies: list[Policy], world: WorldConfig, first_seed: int, cfg: ClosedLoopConfig) -> dict[str, dict[str, float]]:
+    """Every suite of closed_loop.suites, closed_loop.suite_scenes scenes each, driven by the expert and each
+    policy: per policy name, its closed_loop.suite.<suite>.{pass,scenes}."""
+    from ablate.drive import suites as stress
+
+    out: dict[str, dict[str, float]] = {}
+    for name in cfg.suites:
+        specs = stress.specs(name, world, first_seed, cfg.suite_scenes)
+        sc = scenes(world, first_seed, cfg, specs)
+        log.info("closed loop: suite %s, %d scenes (%s)", name, len(specs), stress.SUITES[name].what)
+        for dr in [sc.reference, *(drive(p, world, sc, cfg) for p in policies if not isinstance(p, Expert))]:
+            out.setdefault(dr.policy, {}).update(stress.pass_rates(name, dr.rows, dr.drives))
+    return out
+
+
+def suite_table(rates: dict[str, dict[str, float]], names: list[str]) -> str:
+    """Pass rates per policy (rows) and suite (columns), Markdown."""
+    lines = ["| policy | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for policy, m in rates.items():
+        lines.append(f"| {policy} | " + " | ".join(f"{m[f'closed_loop.suite.{n}.pass']:.2f}" for n in names) + " |")
+    return "\n".join(lines)
 
 
 def run_metrics(model_drives: Drives, refs: list[Drives], policy: ModelPolicy | None = None) -> dict[str, float]:

@@ -23,7 +23,7 @@ from ablate.world.config import WorldConfig
 from ablate.world.geometry import box_corners, convex_overlap, points_in_polygon
 from ablate.world.map import LIGHT_STATES
 from ablate.world.scene import Scene
-from ablate.world.sim import Sim, SimResult
+from ablate.world.sim import Sim, SimResult, smooth_past
 from ablate.world.spec import ScenarioSpec
 
 CANVAS_REACH_M = 40.0  # a model's drive redraws its static canvas once the ego is this far from where it was drawn
@@ -87,6 +87,8 @@ class Drive(Sim):
         self._poses_now = self._record()
         while self.step < self.now:  # the warm-up and the past: the expert's
             self.act(None)
+        if spec.perturb != (0.0, 0.0):  # a perturbed start: the past leads to it, as in the training samples
+            smooth_past(self.result, spec.perturb, cfg.past_frames)
 
     @property
     def done(self) -> bool:

@@ -4,7 +4,8 @@ channel names import alone; the renderer (OpenCV) loads when one of its names is
 from ablate.raster.channels import CHANNELS, TARGETS, channel_indices, channel_names, composite, target_names
 from ablate.raster.config import RasterConfig
 
-_RENDER = ("Raster", "Renderer", "ego_matrix", "render", "to_ego_frame")
+_RENDER = ("Raster", "Renderer", "ego_matrix", "to_ego_frame")  # render() itself: ablate.raster.render.render (a
+# package attribute named like its submodule would be the module once anything imports the submodule)
 __all__ = ["CHANNELS", "TARGETS", "RasterConfig", "channel_indices", "channel_names", "composite", "target_names", *_RENDER]
 
 
@@ -12,7 +13,7 @@ def __getattr__(name: str):
     if name in _RENDER:
         import importlib
 
-        module = importlib.import_module("ablate.raster.render")  # binds ablate.raster.render to the module ...
-        globals().update({n: getattr(module, n) for n in _RENDER})  # ... and back to the function, as before
+        module = importlib.import_module("ablate.raster.render")
+        globals().update({n: getattr(module, n) for n in _RENDER})
         return globals()[name]
     raise AttributeError(f"module 'ablate.raster' has no attribute {name!r}")

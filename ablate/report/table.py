@@ -61,7 +61,9 @@ PER_STEP = re.compile(r"test\.(ade|cv_ade|top1)_k\d+")  # in the CSV
 CLOSED_LOOP = {"score": "score", "collision_at_fault": "at-fault collision", "offroad": "off-road",
                "red_light": "red light", "stop_sign": "stop sign", "crosswalk_yield": "crosswalk", "speeding": "speeding",
                "stuck": "stuck", "progress": "progress", "ttc_min_s": "min TTC (s)", "jerk_max": "max jerk"}
-REFERENCES = ("expert", "cv")  # driven beside every run: closed_loop_ref.<policy>.<metric>
+REFERENCES = ("expert", "cv", "idm")  # driven beside every run (ablate/drive/config.py): closed_loop_ref.<policy>.<metric>
+REFERENCE_NAMES = {"expert": "expert (reference)", "cv": "constant velocity (reference)", "idm": "IDM (reference)"}
+SUITE = re.compile(r"suite\.(\w+)\.pass")  # a stress suite's pass rate (ablate/drive/suites.py)
 # also reported per scenario kind: test.cause_lift.<kind>; "nonroad": every sample whose cause is not the road
 BY_KIND = ("test.cause_lift", "test.cause_hit", "test.ade_ratio")
 
@@ -184,7 +186,8 @@ def build(records: list[dict]) -> Report:
             who, m = v, k.removeprefix("closed_loop.")  # the run's own drive; its references' are prefixed
             if k.startswith("closed_loop_ref."):
                 who, _, m = k.removeprefix("closed_loop_ref.").partition(".")
-            if k.startswith(("closed_loop.", "closed_loop_ref.")) and m in CLOSED_LOOP and math.isfinite(x):
+            if k.startswith(("closed_loop.", "closed_loop_ref.")) and (m in CLOSED_LOOP or SUITE.fullmatch(m)) \
+                    and math.isfinite(x):
                 closed.setdefault(who, {}).setdefault(m, Cell([])).values.append(x)
     return Report(rows, info, kinds, diags, closed)
 
@@ -302,6 +305,11 @@ def closed_loop(rep: Report) -> str:
            "over scenes, means of the rest; the score's formula is in ablate/drive/rules.py", "",
            "| policy | " + " | ".join(CLOSED_LOOP.values()) + " |", "|---|" + "---|" * len(CLOSED_LOOP)]
     for w in order:
-        name = {"expert": "expert (reference)", "cv": "constant velocity (reference)"}.get(w, w)
-        out.append(f"| {name} | " + " | ".join(fmt(rep.closed[w].get(k)) for k in CLOSED_LOOP) + " |")
+        out.append(f"| {REFERENCE_NAMES.get(w, w)} | " + " | ".join(fmt(rep.closed[w].get(k)) for k in CLOSED_LOOP) + " |")
+    suites = sorted({m.group(1) for cells in rep.closed.values() for k in cells if (m := SUITE.fullmatch(k))})
+    if suites:
+        out += ["", "stress suites (ablate/drive/suites.py): the share of each suite's scenes passed", "",
+                "| policy | " + " | ".join(suites) + " |", "|---|" + "---|" * len(suites)]
+        out += [f"| {REFERENCE_NAMES.get(w, w)} | " + " | ".join(fmt(rep.closed[w].get(f"suite.{n}.pass")) for n in suites)
+                + " |" for w in order if any(f"suite.{n}.pass" in rep.closed[w] for n in suites)]
     return "\n".join(out)

@@ -188,11 +188,10 @@ class Builder:
             if rng.random() < 0.5:
                 walk = walk.reversed()
             s_on = float(walk.project(np.array(ref.pose(s, d)[0:2]))[0][0])
-            walk = self.to_kerb(walk.slice(s_on, walk.length))
-            if walk is None:
-                continue
+            kept = self.to_kerb(walk.slice(s_on, walk.length))
             speed = 0.0 if rng.random() < 0.3 else float(rng.uniform(0.8, 1.6))
-            self.place_pedestrian(walk, speed)
+            if kept is not None:
+                self.place_pedestrian(kept, speed)
 
     def to_kerb(self, walk: Path) -> Path | None:
         """A sidewalk walk up to the kerb of the first road it would cross (a crossing road, a side road): only the

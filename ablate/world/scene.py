@@ -104,7 +104,7 @@ class Scene:
     def causes(self) -> list[Cause]:
         """What bound the expert's decisions over its plan (steps now .. now + K - 1)."""
         seen: dict[tuple[str, int], None] = {}
-        for step in range(self.index, self.index + self.cfg.future_steps):
+        for step in range(self.index, min(self.index + self.cfg.future_steps, len(self.sim.binding))):  # a drive may end early
             for key in self.sim.binding[step]:
                 seen.setdefault(key, None)
         causes = [Cause(k, oid, self.footprint(k, oid)) for k, oid in seen]

@@ -314,7 +314,7 @@ class Sim:
         res = SimResult(self.times, self.now, ids, [a.type for a in self.agents], dims, tracks,
                         [l.id for l in lights], light_states, binding, self.ego.path, ego_s)
         if self.spec.perturb != (0.0, 0.0):
-            _smooth_past(res, self.spec.perturb, self.cfg.past_frames)
+            smooth_past(res, self.spec.perturb, self.cfg.past_frames)
         return res
 
     def _tick(self, step: int, t: float) -> tuple[np.ndarray, float, list[tuple[str, int]]]:
@@ -386,7 +386,7 @@ class Sim:
                     self.ped_crossing[k] = "done"
 
 
-def _smooth_past(res: SimResult, perturb: tuple[float, float], past: int) -> None:
+def smooth_past(res: SimResult, perturb: tuple[float, float], past: int) -> None:
     """Blend the perturbation into the past poses so the history leads smoothly to the perturbed pose."""
     dd, dpsi = perturb
     for k in range(1, past):

@@ -53,16 +53,30 @@ def test_the_references_drive_and_print_their_table(capsys, tmp_path):
         assert (r["broke"].split("+") if r["broke"] else []) == [k for k in RULES if float(r[k])]
 
 
+def test_the_stress_suites_drive_the_expert_and_the_policy_and_print_their_pass_rates(capsys, tmp_path):
+    rc, out, err = drive(capsys, "--policy", "idm", "--scenes", "2", "--horizon", "4", "--suite", "nudge,red_light",
+                         "closed_loop.suite_scenes=3", f"tracking.root={tmp_path}")
+    assert rc == 0, err
+    suites = out.split("stress suites")[1]
+    assert "| policy | nudge | red_light |" in suites
+    rows = {ln.split("|")[1].strip(): ln.split("|")[2:4] for ln in suites.splitlines() if ln.startswith("| ")
+            and "policy" not in ln}
+    assert set(rows) == {"expert", "idm"} and [x.strip() for x in rows["expert"]] == ["1.00", "1.00"]
+
+
 @pytest.mark.slow  # 8 panel scenes driven for the strips, besides the run's own: about 20 s
 def test_a_trained_run_drives_and_its_metrics_are_logged_to_it(capsys, tmp_path):
     run_id = logged_run(tmp_path, "F")
-    rc, out, err = drive(capsys, "--policy", run_id, "--scenes", "3", "--horizon", "2", f"tracking.root={tmp_path}")
+    rc, out, err = drive(capsys, "--policy", run_id, "--scenes", "3", "--horizon", "2", "--suite", "recover",
+                         "closed_loop.suite_scenes=2", f"tracking.root={tmp_path}")
     assert rc == 0, err
-    assert "| F | 3 |" in out
+    assert "| F | 3 |" in out and "stress suites" in out
     store = open_store(TrackingConfig(root=str(tmp_path)))
     m = store.client.get_run(run_id).data.metrics
     assert {"closed_loop.score", "closed_loop.collision_at_fault", "closed_loop_ref.expert.score",
-            "closed_loop_ref.cv.score", "time.closed_loop_scene_s_per_s"} <= set(m)
+            "closed_loop_ref.cv.score", "closed_loop_ref.idm.score", "time.closed_loop_scene_s_per_s",
+            "closed_loop.suite.recover.pass", "closed_loop_ref.idm.suite.recover.pass"} <= set(m)
+    assert m["closed_loop_ref.expert.suite.recover.pass"] == 1.0 and m["closed_loop.suite.recover.scenes"] == 2
     assert m["closed_loop_ref.expert.collision_at_fault"] == 0.0
     logged = {a.path for a in store.client.list_artifacts(run_id, "closed_loop")}
     assert {"closed_loop/scenes.csv", "closed_loop/attention.csv", "closed_loop/drives.json", "closed_loop/drives"} <= logged
@@ -76,6 +90,7 @@ def test_a_trained_run_drives_and_its_metrics_are_logged_to_it(capsys, tmp_path)
     ("too_many", "exceeds the test split's 8 scenes"),
     ("mismatch", "checkpoint does not fit the model its config builds"),
     ("parent", "has no FINISHED trained child"),
+    ("suite", "closed_loop.suites: unknown suite 'nudgee'; choose from nudge, recover"),
 ])
 def test_bad_input_gets_one_line_and_exit_2(capsys, tmp_path, case, want):
     root = f"tracking.root={tmp_path}"
@@ -83,7 +98,8 @@ def test_bad_input_gets_one_line_and_exit_2(capsys, tmp_path, case, want):
             "zero": ["--policy", "cv", "--scenes", "0", root],
             "too_many": ["--policy", "expert", "--scenes", "9", "data.test.n=8", root],
             "mismatch": ["--policy", logged_run(tmp_path, "A", weights_of="F") if case == "mismatch" else "", "--scenes", "2", root],
-            "parent": ["--parent", "feedface", root]}[case]
+            "parent": ["--parent", "feedface", root],
+            "suite": ["--policy", "cv", "--suite", "nudgee", root]}[case]
     rc, out, err = drive(capsys, *argv)
     last = err.strip().splitlines()[-1]  # (MLflow logs its store's creation above it)
     assert rc == 2 and last.startswith("ablate-drive: ") and want in last, err

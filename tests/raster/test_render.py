@@ -4,7 +4,8 @@ import cv2
 import numpy as np
 import pytest
 
-from ablate.raster import CHANNELS, TARGETS, RasterConfig, Renderer, channel_indices, ego_matrix, render
+from ablate.raster import CHANNELS, TARGETS, RasterConfig, Renderer, channel_indices, ego_matrix
+from ablate.raster.render import render
 from ablate.world import episode, generate
 
 

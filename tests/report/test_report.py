@@ -159,15 +159,21 @@ def test_the_closed_loop_table_puts_the_references_first_and_reads_the_runs_own_
     for seed, score in ((0, 0.5), (1, 0.7)):
         with job_run(store, f"F-seed{seed}", {"ablate.variant": "F", "ablate.seed": str(seed)}, parent) as run:
             run.log_metrics({"closed_loop.score": score, "closed_loop.score.cruise": 0.9, "closed_loop_ref.expert.score": 0.96,
-                             "closed_loop_ref.cv.score": 0.3 + seed / 10, "test.ade": 1.0}, 3)
+                             "closed_loop_ref.cv.score": 0.3 + seed / 10, "closed_loop_ref.idm.score": 0.8, "test.ade": 1.0,
+                             "closed_loop.suite.nudge.pass": 0.25 * seed, "closed_loop.suite.nudge.scenes": 20,
+                             "closed_loop_ref.idm.suite.nudge.pass": 0.4, "closed_loop_ref.expert.suite.nudge.pass": 1.0}, 3)
     end_run(store, parent)
     rep = collect(store, parent)
-    assert set(rep.closed) == {"F", "expert", "cv"} and set(rep.closed["F"]) == {"score"}
-    table = closed_loop(rep)
+    assert set(rep.closed) == {"F", "expert", "cv", "idm"} and set(rep.closed["F"]) == {"score", "suite.nudge.pass"}
+    table, suites = closed_loop(rep).split("stress suites")
     lines = [ln for ln in table.splitlines() if ln.startswith("| ") and "policy" not in ln]
-    assert [ln.split("|")[1].strip() for ln in lines] == ["expert (reference)", "constant velocity (reference)", "F"]
+    assert [ln.split("|")[1].strip() for ln in lines] == ["expert (reference)", "constant velocity (reference)",
+                                                          "IDM (reference)", "F"]
     score = list(CLOSED_LOOP).index("score") + 2
-    assert [ln.split("|")[score].strip() for ln in lines] == ["0.960", "0.350", "0.600"]
+    assert [ln.split("|")[score].strip() for ln in lines] == ["0.960", "0.350", "0.800", "0.600"]
+    rows = [ln.split("|")[1:3] for ln in suites.splitlines() if ln.startswith("| ") and "policy" not in ln]
+    assert [(a.strip(), b.strip()) for a, b in rows] == [("expert (reference)", "1.000"), ("IDM (reference)", "0.400"),
+                                                          ("F", "0.125")]  # cv drove no suite: no row
     assert "closed loop" in markdown(rep) and rep.rows["F"]["closed_loop.score"].mean == 0.6
 
 

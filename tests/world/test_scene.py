@@ -7,12 +7,13 @@ import sys
 import numpy as np
 import pytest
 
-from ablate.raster import render
+from ablate.raster.render import render
 from ablate.world import KINDS, WorldConfig, episode, generate
 
 DIGEST = """
 import hashlib, sys
-from ablate.raster import render, RasterConfig
+from ablate.raster import RasterConfig
+from ablate.raster.render import render
 from ablate.world import generate, WorldConfig
 r = render(generate(int(sys.argv[1]), WorldConfig()), RasterConfig())
 print(hashlib.sha256(r.inputs.tobytes() + r.targets.tobytes() + r.ego_future.tobytes()).hexdigest())

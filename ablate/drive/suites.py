@@ -1,0 +1,103 @@
+"""ChauffeurNet's stress tests as named closed-loop suites: scenes of one situation each, and whether a drive of
+one passed.
+
+    nudge      a parked car intruding into the ego's lane: go round it (or wait) without touching it
+    recover    a start shifted sideways towards the road's middle by world.perturb.lateral_m and turned by its
+               heading_rad (either way), no other car on the road: back to the lane's centre within the horizon
+    slow_car   a slower car ahead in the lane: follow it, never into it
+    stop_sign  an all-way stop: a full stop at the line before going on
+    red_light  a red light ahead: stop before the line, go on green
+
+A suite's scenes are the test split's seeds from its first on, each built as the suite's scenario kind and kept
+where the builder chose the suite's situation (its mode), so every policy drives the same scenes. A drive passes
+when it breaks none of `PASS_RULES`, makes `MIN_PROGRESS` of the expert's progress and meets the suite's own
+condition (recover: within `RECOVERED_M` of the lane's centre at the end).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:  # the config checks suite names through this module: it imports nothing of the simulation
+    from ablate.drive.rollout import Drive
+    from ablate.world.config import WorldConfig
+    from ablate.world.spec import ScenarioSpec
+
+PASS_RULES = ("collision_at_fault", "offroad", "offroute", "red_light", "stop_sign", "crosswalk_yield", "speeding",
+              "stuck")
+MIN_PROGRESS = 0.8  # of the expert's progress along the route
+RECOVERED_M = 0.5  # recover: this close to the lane's centre at the end of the drive
+MAX_TRIES = 50  # seeds tried per scene kept, before a suite's situation is declared too rare in this world
+
+
+@dataclass(frozen=True)
+class Suite:
+    kinds: tuple[str, ...]  # the scenario kinds its scenes are built as (in turn)
+    modes: tuple[str, ...] | None  # the builder's modes kept (None: any)
+    what: str
+    perturbed: bool = False  # started shifted and turned; built without distractor vehicles (one could be beside)
+
+
+SUITES = {
+    "nudge": Suite(("parked_cars",), None, "a parked car intruding into the lane"),
+    "recover": Suite(("cruise", "curve"), None, "a start shifted sideways and turned", perturbed=True),
+    "slow_car": Suite(("lead_vehicle",), ("steady",), "a slower car ahead in the lane"),
+    "stop_sign": Suite(("stop_sign",), None, "an all-way stop"),
+    "red_light": Suite(("traffic_light",), ("red",), "a red light ahead"),
+}
+
+
+class SuiteError(ValueError):
+    """An unknown suite, or a world in which a suite's situation does not occur."""
+
+
+def check(names: list[str]) -> list[str]:
+    unknown = [n for n in names if n not in SUITES]
+    if unknown:
+        raise SuiteError(f"unknown suite {unknown[0]!r}; choose from {', '.join(SUITES)}")
+    return names
+
+
+def specs(name: str, world: WorldConfig, first_seed: int, n: int) -> list[ScenarioSpec]:
+    """The suite's `n` scenes: seeds from `first_seed` on, built as its kinds in turn, kept where the mode fits."""
+    from ablate.world.scenarios import build_spec
+
+    suite = SUITES[check([name])[0]]
+    out: list[ScenarioSpec] = []
+    seed = first_seed
+    build = dataclasses.replace(world, distractor_vehicles=[0, 0]) if suite.perturbed else world
+    while len(out) < n:
+        kind = suite.kinds[len(out) % len(suite.kinds)]
+        for _ in range(MAX_TRIES):
+            spec = build_spec(seed, build, kind)
+            seed += 1
+            if suite.modes is None or spec.mode in suite.modes:
+                break
+        else:
+            raise SuiteError(f"suite {name}: no {kind} scene of mode {'/'.join(suite.modes or ())} in {MAX_TRIES} "
+                             "seeds of this world; check world.kinds and the builder's modes")
+        if suite.perturbed:  # shifted towards the road's middle (to the kerb side it would start off the road)
+            sign = 1.0 if len(out) // len(suite.kinds) % 2 == 0 else -1.0
+            spec = dataclasses.replace(spec, perturb=(world.perturb.lateral_m, sign * world.perturb.heading_rad))
+        out.append(spec)
+    return out
+
+
+def passed(name: str, row: dict[str, float], drive: Drive) -> bool:
+    """Whether one judged drive (`rules.judge`'s row) passed its suite."""
+    if any(row[r] for r in PASS_RULES) or row["progress"] < MIN_PROGRESS:
+        return False
+    if SUITES[name].perturbed:
+        _, d = drive.ego.path.project(drive.tracks[0, drive.step][None, :2])
+        return bool(abs(float(d[0])) <= RECOVERED_M)
+    return True
+
+
+def pass_rates(name: str, rows: list[dict[str, float]], drives: list[Drive]) -> dict[str, float]:
+    """`closed_loop.suite.<name>.pass` (the share of its scenes passed) and `.scenes`."""
+    ok = np.array([passed(name, r, d) for r, d in zip(rows, drives)], dtype=float)
+    return {f"closed_loop.suite.{name}.pass": float(ok.mean()), f"closed_loop.suite.{name}.scenes": float(len(ok))}
