@@ -61,6 +61,9 @@ class AppConfig:
         if self.closed_loop.enabled and self.closed_loop.scenes > self.data.test.n:
             raise ValueError(f"closed_loop.scenes={self.closed_loop.scenes} exceeds the test split's {self.data.test.n} "
                              "scenes; lower closed_loop.scenes or raise data.test.n")
+        if self.closed_loop.val_scenes > self.data.val.n:
+            raise ValueError(f"closed_loop.val_scenes={self.closed_loop.val_scenes} exceeds the validation split's "
+                             f"{self.data.val.n} scenes; lower closed_loop.val_scenes or raise data.val.n")
         panel = self.interpret.seeds
         for name in ("train", "val", "test"):
             seeds = getattr(self.data, name).seeds

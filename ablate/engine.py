@@ -8,6 +8,7 @@ import dataclasses
 import logging
 import random
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Protocol, cast
 
@@ -133,9 +134,10 @@ def train_step(model: Driver, batch: dict[str, torch.Tensor], opt: torch.optim.O
 def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: OptimConfig, weights: LossWeights,
         tracker: Tracker, dt: float, checkpoint: Path | None = None, snapshot: Path | None = None,
         samples: dict[str, np.ndarray] | None = None, maps: dict[str, np.ndarray] | None = None,
-        bar: bool = False) -> dict[str, float]:
+        bar: bool = False, on_eval: Callable[[Driver], dict[str, float]] | None = None) -> dict[str, float]:
     """Adam on optim.schedule; periodic validation; a final test; a checkpoint. bar: a progress bar on stderr
-    (a single run at a terminal), besides the progress line every PROGRESS_S seconds.
+    (a single run at a terminal), besides the progress line every PROGRESS_S seconds. `on_eval(model)`, where
+    given, adds metrics at every evaluation (the validation split's closed loop).
     Seed the model's construction too (`seed_everything` before `build_model`) for a repeatable run.
 
     `snapshot`: every cfg.snapshot_every steps the whole training state (weights, optimiser, schedule, data
@@ -212,6 +214,9 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
             tracker.log_metrics({**{f"train/{k}": v for k, v in values.items()}, "train/lr": sched.get_last_lr()[0]}, step)
             if step % cfg.eval_every == 0 or last:
                 tracker.log_metrics({f"val/{k}": v for k, v in evaluate_on(val_ds).items()}, step)
+                if on_eval is not None:  # more of the validation split (its closed loop), the model handed back
+                    tracker.log_metrics(on_eval(model), step)
+                    model.train()
             if snapshot is not None and cfg.snapshot_every and step % cfg.snapshot_every == 0 and not last:
                 save_snapshot(Path(snapshot), step, model, opt, sched, batches, average)
         if last:

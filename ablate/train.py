@@ -186,13 +186,17 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
     ckpt = out_dir / "model.pt"
     samples: dict = {}  # the test split's per-sample metrics, filled by fit
     maps: dict = {}  # and its attention maps and waypoints, for the interpretability pass
+    val_drive = _val_drive(app) if run is not None and app.closed_loop.val_scenes else None
     final = fit(model, ds["train"], ds["val"], ds["test"], replace(app.trainer, seed=app.seed), app.optim, app.loss,
                 run if run is not None else MemoryTracker(), app.world.dt_s, ckpt if run is not None else None,
-                out_dir / "snapshot.pt", samples, maps, bar=not multirun and sys.stderr.isatty())
+                out_dir / "snapshot.pt", samples, maps, bar=not multirun and sys.stderr.isatty(),
+                on_eval=val_drive if val_drive is not None and app.closed_loop.val_every_eval else None)
     if run is None:
         return final
     run.log_artifact(ckpt, "checkpoint")
     at = int(final.get("train/steps", app.trainer.steps))  # the step trained to (fewer where trainer.budget_s ran out)
+    if val_drive is not None:
+        final.update(_safely(run, "val_closed_loop", "the validation closed loop", lambda: val_drive(model), at))
     if app.interpret.enabled and app.model.attention != "none":
         final.update(_interpret(run, model.cpu(), app, ds["test"], out_dir / "interpret", maps, at))
     if app.closed_loop.enabled:
@@ -202,54 +206,67 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
     return final
 
 
-def _closed_loop(run, model, app, out: Path, samples: dict, at: int) -> dict[str, float]:
-    """Drive the trained model closed loop (ablate/drive/); like the interpretability pass, after the checkpoint
-    and the metrics are safe: a failure is logged on the run (tag ablate.closed_loop_error) and it stays FINISHED.
-    The per-scene values join `samples` (closed_loop_<metric>), for the claims' paired tests."""
+def _val_drive(app):
+    """The validation split's closed loop (closed_loop.val_scenes scenes): what a recipe is chosen on."""
+    from ablate.data.cache import split_world
+    from ablate.drive.evaluate import Validation
+
+    return Validation(split_world(app.world, app.data, "val"), app.data.val.seed_start, app.closed_loop, app.raster,
+                      app.trainer.channels_last)
+
+
+def _safely(run, tag: str, what: str, work, at: int) -> dict[str, float]:
+    """A pass after the checkpoint and the metrics are safe (interpretability, the closed loops): `work()`'s
+    metrics, logged at step `at`. A failure is logged on the run instead (tag ablate.<tag>_error,
+    <tag>_traceback.txt), and the run stays FINISHED."""
     import traceback
 
-    from ablate.drive.cli import drive_run
-
     t0 = time.perf_counter()
-    log.info("closed loop: driving %d test scenes for %.0f s each, and the expert and constant velocity on them",
-             app.closed_loop.scenes, app.closed_loop.horizon_s)
     try:
-        name = tracking.get_run(run.store, run.run_id).tags.get("ablate.variant", "model")
-        text, metrics, csv, per_scene = drive_run(name, app, model, app.closed_loop, out)
+        metrics = work()
     except Exception as err:
-        log.exception("the closed-loop pass failed: %s", err)
-        run.set_tag("ablate.closed_loop_error", f"{err.__class__.__name__}: {err}"[:5000])
-        run.log_text("".join(traceback.format_exception(err)), "closed_loop_traceback.txt")
+        log.exception("%s failed: %s", what, err)
+        run.set_tag(f"ablate.{tag}_error", f"{err.__class__.__name__}: {err}"[:5000])
+        run.log_text("".join(traceback.format_exception(err)), f"{tag}_traceback.txt")
         return {}
-    samples.update(per_scene)
-    log.info("closed loop: done in %.0f s\n%s", time.perf_counter() - t0, text)
+    log.info("%s: done in %.0f s", what, time.perf_counter() - t0)
     run.log_metrics(metrics, at)
-    run.log_artifacts(csv, "closed_loop")
     return metrics
 
 
-def _interpret(run, model, app, test_ds, out: Path, maps: dict, at: int) -> dict[str, float]:
-    """The interpretability artifacts, after the checkpoint and the metrics are safe: a failure here is
-    logged on the run (tag ablate.interpret_error, interpret_traceback.txt) and the run stays FINISHED."""
-    import traceback
+def _closed_loop(run, model, app, out: Path, samples: dict, at: int) -> dict[str, float]:
+    """Drive the trained model closed loop on the test scenes (ablate/drive/), with the references. The per-scene
+    values join `samples` (closed_loop_<metric>), for the claims' paired tests."""
+    from ablate.drive.cli import drive_run
 
+    def work() -> dict[str, float]:
+        name = tracking.get_run(run.store, run.run_id).tags.get("ablate.variant", "model")
+        text, metrics, csv, per_scene = drive_run(name, app, model, app.closed_loop, out)
+        samples.update(per_scene)
+        log.info("closed loop:\n%s", text)
+        run.log_artifacts(csv, "closed_loop")
+        return metrics
+
+    log.info("closed loop: driving %d test scenes for %.0f s each, and the references (%s) on them",
+             app.closed_loop.scenes, app.closed_loop.horizon_s, ", ".join(app.closed_loop.references))
+    return _safely(run, "closed_loop", "closed loop", work, at)
+
+
+def _interpret(run, model, app, test_ds, out: Path, maps: dict, at: int) -> dict[str, float]:
+    """The interpretability artifacts (ablate/interpret/) and their scores."""
     from ablate.data.cache import split_world
     from ablate.interpret import interpret
 
-    t0 = time.perf_counter()
-    log.info("interpretability: panels, attention over time, counterfactual pairs and failure cases on the test split")
-    try:
+    def work() -> dict[str, float]:
+        t0 = time.perf_counter()
         scores = interpret(model, split_world(app.world, app.data, "test"), app.raster, app.interpret, test_ds, out,
                            Path(app.data.root) / "interpret", maps or None)
-    except Exception as err:
-        log.exception("the interpretability pass failed: %s", err)
-        run.set_tag("ablate.interpret_error", f"{err.__class__.__name__}: {err}"[:5000])
-        run.log_text("".join(traceback.format_exception(err)), "interpret_traceback.txt")
-        return {}
-    run.log_artifacts(out, "interpret")
-    scores["time.interpret_s"] = time.perf_counter() - t0  # drawing, writing and logging included
-    run.log_metrics(scores, at)
-    return scores
+        run.log_artifacts(out, "interpret")
+        scores["time.interpret_s"] = time.perf_counter() - t0  # drawing, writing and logging included
+        return scores
+
+    log.info("interpretability: panels, attention over time, counterfactual pairs and failure cases on the test split")
+    return _safely(run, "interpret", "interpretability", work, at)
 
 
 def _mark(path: Path, status: str) -> None:

@@ -14,7 +14,8 @@ POLICIES = ("expert", "cv", "idm")  # the references; a trained run is named by 
 class ClosedLoopConfig:
     RANGES: ClassVar[dict[str, str]] = {
         "scenes": ">= 1", "horizon_s": "> 0", "track_step": ">= 1", "stuck_s": "> 0", "batch": ">= 1",
-        "counterfactuals": ">= 0", "strip_every": ">= 1", "suite_scenes": ">= 1"
+        "counterfactuals": ">= 0", "strip_every": ">= 1", "suite_scenes": ">= 1",
+        "val_scenes": ">= 0"
     }
     enabled: bool = False  # drive every trained run after its test evaluation (its metrics: closed_loop.*)
     scenes: int = 200  # the first test-split seeds
@@ -26,6 +27,10 @@ class ClosedLoopConfig:
     counterfactuals: int = 20  # of the driven scenes whose cause at t = 0 can be removed, this many are driven without it
     strips: bool = True  # models with attention: a picture strip of the panel scene of every kind, driven
     strip_every: int = 5  # steps between the strip's tiles
+    # validation scenes driven at the end of training, whether or not `enabled` (val.closed_loop.*): what a recipe
+    # is chosen on, never the test scenes; the studies' experiments set it
+    val_scenes: int = 0
+    val_every_eval: bool = False  # ... and at every evaluation (trainer.eval_every)
     suites: list[str] = field(default_factory=list)  # stress suites also driven (ablate/drive/suites.py): nudge, ...
     suite_scenes: int = 20  # scenes per suite
 
@@ -41,6 +46,8 @@ class ClosedLoopConfig:
             raise ValueError(f"closed_loop.counterfactuals must be >= 0, got {self.counterfactuals}")
         if self.stuck_s <= 0:
             raise ValueError(f"closed_loop.stuck_s must be positive, got {self.stuck_s}")
+        if self.val_scenes < 0:
+            raise ValueError(f"closed_loop.val_scenes must be >= 0, got {self.val_scenes}; 0 drives no validation scene")
         if self.suite_scenes < 1:
             raise ValueError(f"closed_loop.suite_scenes must be >= 1, got {self.suite_scenes}")
         from ablate.drive.suites import SuiteError, check

@@ -4,6 +4,7 @@ aggregate; the per-scene rows go to a CSV beside the metrics."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -69,6 +70,28 @@ def drive(policy: Policy, world: WorldConfig, sc: Scenes, cfg: ClosedLoopConfig,
     seconds = time.perf_counter() - t0
     rows = [judge(d, r, cfg.stuck_s) for d, r in zip(drives, sc.reference.drives)]
     return Drives(policy.name, rows, aggregate(rows, sc.kinds, sc.causes), drives, seconds)
+
+
+class Validation:
+    """The validation split's closed loop, for choosing a recipe (never the test scenes): the first
+    closed_loop.val_scenes validation scenes, their expert drives made once, a model driven on them whenever asked."""
+
+    def __init__(self, world: WorldConfig, first_seed: int, cfg: ClosedLoopConfig, raster, channels_last: bool) -> None:
+        self.world, self.first_seed, self.raster, self.channels_last = world, first_seed, raster, channels_last
+        self.cfg = dataclasses.replace(cfg, scenes=max(cfg.val_scenes, 1), counterfactuals=0, strips=False, suites=[],
+                                       references=["expert"])
+        self._scenes: Scenes | None = None
+
+    def __call__(self, model) -> dict[str, float]:
+        """The model's val.closed_loop.<metric> (overall, not per kind), the model left in the mode it was in."""
+        if self._scenes is None:
+            self._scenes = scenes(self.world, self.first_seed, self.cfg)
+        training = model.training
+        try:
+            d = drive(ModelPolicy("model", model, self.raster, self.channels_last), self.world, self._scenes, self.cfg)
+        finally:
+            model.train(training)
+        return {f"val.{k}": v for k, v in d.metrics.items() if k.count(".") == 1}
 
 
 def reference_policies(names: list[str]) -> list[Policy]:

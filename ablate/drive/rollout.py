@@ -248,16 +248,17 @@ class ModelPolicy:
         rasters = [self._render(d) for d in drives]
         self._renderers = {d: self._renderers[d] for d in drives}
         self.inputs = [r.inputs for r in rasters]
-        x = torch.from_numpy(np.stack(self.inputs))
-        v = torch.tensor([float(r.ego_past[-1, 3]) for r in rasters], dtype=torch.float32)
+        device = next(self.model.parameters()).device  # a model still training may sit on an accelerator
+        x = torch.from_numpy(np.stack(self.inputs)).to(device)
+        v = torch.tensor([float(r.ego_past[-1, 3]) for r in rasters], dtype=torch.float32, device=device)
         if self.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
         t1 = time.perf_counter()
         with torch.inference_mode():
             out = self.model(x, v)
         att = out.attention
-        self.attention = [None] * len(drives) if att is None else list(att.float().numpy())
-        plans = list(out.waypoints.float().numpy())
+        self.attention = [None] * len(drives) if att is None else list(att.float().cpu().numpy())
+        plans = list(out.waypoints.float().cpu().numpy())
         self.render_s, self.model_s = self.render_s + t1 - t0, self.model_s + time.perf_counter() - t1
         return plans
 

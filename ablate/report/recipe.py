@@ -15,6 +15,7 @@ from ablate import tracking
 
 HEADLINE = "val.ade_ratio"
 COLUMNS = {HEADLINE: "ADE / CV", "val.decision_ade_ratio": "decision / CV", "val.rest_ade_ratio": "rest / CV",
+           "val.closed_loop.score": "CL score", "val.closed_loop.collision_at_fault": "CL at-fault",
            "train.samples_per_s": "samples/s"}
 COUNTS = ("train.samples_per_s", "train.steps")  # printed without decimals
 CONF = Path(__file__).resolve().parents[2] / "conf"

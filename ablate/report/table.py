@@ -62,6 +62,10 @@ CLOSED_LOOP = {"score": "score", "collision_at_fault": "at-fault collision", "of
                "red_light": "red light", "stop_sign": "stop sign", "crosswalk_yield": "crosswalk", "speeding": "speeding",
                "stuck": "stuck", "progress": "progress", "ttc_min_s": "min TTC (s)", "jerk_max": "max jerk"}
 REFERENCES = ("expert", "cv", "idm")  # driven beside every run (ablate/drive/config.py): closed_loop_ref.<policy>.<metric>
+# does open-loop ADE predict driving? validation ADE against the closed-loop score (the test scenes', and the
+# validation scenes' where the runs drove them), ranked across a study's runs
+OPEN_CLOSED = ("val.ade", "closed_loop.score", "val.closed_loop.score")
+MIN_RUNS_RANKED = 5
 REFERENCE_NAMES = {"expert": "expert (reference)", "cv": "constant velocity (reference)", "idm": "IDM (reference)"}
 SUITE = re.compile(r"suite\.(\w+)\.pass")  # a stress suite's pass rate (ablate/drive/suites.py)
 # also reported per scenario kind: test.cause_lift.<kind>; "nonroad": every sample whose cause is not the road
@@ -103,6 +107,7 @@ class Report:
     kinds: dict[str, dict[str, Cell]] = field(default_factory=dict)  # label -> "test.cause_lift.<kind>" -> cell
     diagnostics: dict[str, dict[str, Cell]] = field(default_factory=dict)  # label -> DIAGNOSTICS key -> cell
     closed: dict[str, dict[str, Cell]] = field(default_factory=dict)  # label or reference -> CLOSED_LOOP key -> cell
+    per_run: list[dict[str, float]] = field(default_factory=list)  # each FINISHED run's OPEN_CLOSED metrics it has
     claims: str = ""  # the claims table (Markdown), when the sweep has the variants and their samples
     markdown: str = ""
     paths: dict[str, Path] = field(default_factory=dict)
@@ -189,7 +194,9 @@ def build(records: list[dict]) -> Report:
             if k.startswith(("closed_loop.", "closed_loop_ref.")) and (m in CLOSED_LOOP or SUITE.fullmatch(m)) \
                     and math.isfinite(x):
                 closed.setdefault(who, {}).setdefault(m, Cell([])).values.append(x)
-    return Report(rows, info, kinds, diags, closed)
+    per_run = [{k: r["metrics"][k] for k in OPEN_CLOSED if math.isfinite(r["metrics"].get(k, math.nan))}
+               for r in records if r["status"] == "FINISHED"]
+    return Report(rows, info, kinds, diags, closed, per_run)
 
 
 def columns(rep: Report) -> list[str]:
@@ -298,6 +305,31 @@ def by_kind(rep: Report) -> str:
     return "\n".join(out)
 
 
+def open_vs_closed(rep: Report) -> str:
+    """Spearman's rank correlation between validation ADE and each closed-loop score across the runs, with a 95 %
+    bootstrap interval (paired resampling of runs, scipy.stats.bootstrap, seeded): "" with fewer than
+    MIN_RUNS_RANKED runs that have both."""
+    import numpy as np
+    from scipy import stats
+
+    out = []
+    for score, where in (("closed_loop.score", "the test scenes"), ("val.closed_loop.score", "the validation scenes")):
+        both = [(r["val.ade"], r[score]) for r in rep.per_run if "val.ade" in r and score in r]
+        if len(both) < MIN_RUNS_RANKED:
+            continue
+        x, y = (np.array(v) for v in zip(*both))
+        rho = float(stats.spearmanr(x, y).statistic)
+        if not math.isfinite(rho):
+            out.append(f"- validation ADE against the closed-loop score on {where}: no rank correlation (one of them "
+                       f"is the same for all {len(both)} runs)")
+            continue
+        ci = stats.bootstrap((x, y), lambda a, b: stats.spearmanr(a, b).statistic, paired=True, vectorized=False,
+                             n_resamples=2000, method="percentile", rng=np.random.default_rng(0)).confidence_interval
+        out.append(f"- validation ADE against the closed-loop score on {where}, {len(both)} runs: Spearman's ρ "
+                   f"{rho:+.2f} (95 % bootstrap interval [{ci.low:+.2f}, {ci.high:+.2f}]; ρ < 0: a lower ADE drives better)")
+    return "open loop against closed loop, across the runs:\n\n" + "\n".join(out) if out else ""
+
+
 def closed_loop(rep: Report) -> str:
     """The closed-loop table: the references (every run drove them on its own test scenes: their mean) first."""
     order = [w for w in REFERENCES if w in rep.closed] + sorted(w for w in rep.closed if w not in REFERENCES)
@@ -312,4 +344,6 @@ def closed_loop(rep: Report) -> str:
                 "| policy | " + " | ".join(suites) + " |", "|---|" + "---|" * len(suites)]
         out += [f"| {REFERENCE_NAMES.get(w, w)} | " + " | ".join(fmt(rep.closed[w].get(f"suite.{n}.pass")) for n in suites)
                 + " |" for w in order if any(f"suite.{n}.pass" in rep.closed[w] for n in suites)]
+    if ranked := open_vs_closed(rep):
+        out += ["", ranked]
     return "\n".join(out)

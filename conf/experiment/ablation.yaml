@@ -21,5 +21,6 @@ hydra:
       seed: 0,1,2
 closed_loop:  # every run drives 40 test scenes for 8 s after training, 10 of them again without their cause
   enabled: true
+  val_scenes: 20   # and 20 validation scenes (val.closed_loop.*)
   scenes: 40
   counterfactuals: 10

@@ -17,6 +17,8 @@ trainer:
   threads: 1
 interpret:
   enabled: false   # the table reads the validation metrics only (the defaults are chosen there)
+closed_loop:
+  val_scenes: 20   # the validation scenes driven: the table's closed-loop columns (the test scenes stay undriven)
 hydra:
   mode: MULTIRUN
   sweeper:

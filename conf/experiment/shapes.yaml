@@ -18,6 +18,8 @@ trainer:
   threads: 1
 interpret:
   enabled: false
+closed_loop:
+  val_scenes: 20   # the validation scenes driven: the table's closed-loop columns
 hydra:
   mode: MULTIRUN
   sweeper:

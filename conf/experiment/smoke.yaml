@@ -17,6 +17,7 @@ interpret:  # a lighter interpretability pass: the panel stays complete
   episodes: 1
 closed_loop:  # every variant drives a few test scenes: the machinery runs, the figures are not the point
   enabled: true
+  val_scenes: 4   # and a few validation scenes (val.closed_loop.*)
   scenes: 8
   horizon_s: 4.0
   counterfactuals: 2

@@ -220,3 +220,19 @@ def test_the_shapes_table_groups_by_shape_shows_the_seeds_range_and_the_steps_ea
     assert rows[0][col["A ADE / CV"]] == "0.550 (0.500–0.600, n=2)" and rows[0][col["A steps"]] == "600"
     assert rows[1][col["A steps"]] == "300" and rows[1][col["A Δ ADE / CV |"]] == "+0.250 |"
     assert "stride 4 instead of 8" in rows[1][1]  # what it changes: the shape file's own comment
+
+
+def test_open_loop_against_closed_loop_is_a_rank_correlation_with_its_interval():
+    """Across the runs: validation ADE against the closed-loop score. A planted monotone relation gives rho = -1
+    (and an interval that cannot cross 0); a run without both metrics does not count; too few runs, no line."""
+    from ablate.report.table import MIN_RUNS_RANKED, Report, open_vs_closed
+
+    runs = [{"val.ade": 1.0 + i / 10, "closed_loop.score": 0.9 - i / 20} for i in range(8)] + [{"val.ade": 5.0}]
+    text = open_vs_closed(Report({}, [], per_run=runs))
+    line = next(ln for ln in text.splitlines() if "test scenes" in ln)
+    assert "8 runs: Spearman's ρ -1.00 (95 % bootstrap interval [-1.00, -1.00]" in line
+    assert "validation scenes" not in text  # no run drove them
+    noisy = [{"val.ade": float(a), "closed_loop.score": float(b)} for a, b in zip(range(12), [5, 1, 4, 9, 2, 6, 5, 3, 5, 8, 3, 1])]
+    lo, hi = (float(x) for x in open_vs_closed(Report({}, [], per_run=noisy)).split("[")[1].split("]")[0].split(", "))
+    assert lo < 0 < hi  # a weak relation over 12 runs: its interval says so
+    assert open_vs_closed(Report({}, [], per_run=runs[: MIN_RUNS_RANKED - 1])) == ""
