@@ -80,7 +80,7 @@ class Drive(Sim):
                                 [a.type for a in self.agents], np.array([[a.length_m, a.width_m] for a in self.agents]),
                                 self.tracks, [l.id for l in lights], self.light_states, self.binding, self.ego.path,
                                 self.ego_s_track)
-        self._drivable = self.m.drivable_polygons()
+        self._drivable = self.m.drivable_polygons(pad_m=SEAM_M)
         self.end: str | None = None  # why the drive ended early: "collision" or "offroad"
         self.step = 0
         self.lateral.d = float(self.nudges.d_ref(self.ego.s)[0])
@@ -129,7 +129,9 @@ class Drive(Sim):
         return None
 
 
-OFFROAD_TOL_M = 0.1  # a corner this close to the road's edge is on it (the lanes' polygons are chords of curves)
+# a corner this close to the road's edge is on it (the lanes' polygons are chords of curves): the box shrunk by
+# OFFROAD_TOL_M, each lane widened by SEAM_M (closing the slivers between lanes on a curve), 0.1 m in all
+OFFROAD_TOL_M, SEAM_M = 0.05, 0.05
 
 
 SUBSTEPS = 5  # contact is looked for this many times per step (every 0.04 s at 5 Hz): between the recorded poses too

@@ -93,12 +93,13 @@ def _first_collision(drive: Drive, T: slice) -> tuple[int, bool] | None:
     """(step, at fault) of the first contact with any other agent, looked for between the recorded steps too
     (`rollout.contact`). Not at fault: hit from behind (the other's centre behind the ego's and heading the same
     way, faster) or hit by a moving agent while standing still."""
+    recorded = drive.tracks[:, : T.stop]  # a drive that ended early has no poses after its end: nothing to meet there
     for step in range(T.start, T.stop):
-        found = contact(drive.tracks, drive.result.dims, step)
+        found = contact(recorded, drive.result.dims, step)
         if found is None:
             continue
         frac, j = found
-        p = poses_between(drive.tracks, step, np.array([frac]))[0]
+        p = poses_between(recorded, step, np.array([frac]))[0]
         x, y, yaw, v = p[0]
         o = p[j]
         ahead = (o[0] - x) * np.cos(yaw) + (o[1] - y) * np.sin(yaw)

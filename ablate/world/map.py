@@ -93,8 +93,12 @@ class RoadMap:
             self._paths[key] = Path(np.concatenate([self.lanes[i].path.xy for i in lane_ids]))
         return self._paths[key]
 
-    def drivable_polygons(self) -> list[np.ndarray]:
-        return [lane.polygon() for lane in self.lanes.values()] + list(self.junctions)
+    def drivable_polygons(self, pad_m: float = 0.0) -> list[np.ndarray]:
+        """The lanes' polygons and the junction areas. `pad_m` widens each lane by that much on either side: two
+        lanes that share an edge on a curve are chords of it sampled at different points, and leave millimetre
+        slivers between them that a point test would call off the road."""
+        return [strip_polygon(lane.path, lane.width_m + 2 * pad_m, 0.0, lane.path.length) if pad_m else lane.polygon()
+                for lane in self.lanes.values()] + list(self.junctions)
 
 
 @dataclass

@@ -139,3 +139,16 @@ def test_the_expert_breaks_no_rule_where_it_touched_others_between_steps(seed):
     cfg = WorldConfig()
     d = run([build_spec(seed, cfg, None)], cfg, Expert(), HORIZON_S)[0]
     assert d.end is None and fired(judge(d, d)) == set()
+
+
+def test_a_drive_is_judged_on_the_poses_it_recorded_not_after_its_end():
+    """A drive that ended early (off the road) has no poses after its end: the collision rule must not meet
+    anything there. The drive stops at its first contact, so the rule and the drive's end agree on every drive."""
+    from ablate.drive.rollout import ConstantVelocity
+
+    cfg = WorldConfig()
+    specs = [build_spec(seed, cfg, kind) for seed in range(2_000_000, 2_000_004) for kind in ("curve", "parked_cars")]
+    ref = run(specs, cfg, Expert(), HORIZON_S)
+    drives = run(specs, cfg, ConstantVelocity(), HORIZON_S)
+    assert {d.end for d in drives} >= {"offroad", "collision"}
+    assert [judge(d, r)["collision"] for d, r in zip(drives, ref)] == [float(d.end == "collision") for d in drives]
