@@ -10,7 +10,7 @@ import random
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Protocol, cast
+from typing import TYPE_CHECKING, Protocol, cast
 
 import numpy as np
 import torch
@@ -21,6 +21,9 @@ from ablate.data.batches import Batches, shard
 from ablate.evaluation import autocast, evaluate, prepare, speed, to_float
 from ablate.models.driver import Driver
 from ablate.recipe import LossWeights, OptimConfig, TrainerConfig
+
+if TYPE_CHECKING:
+    from ablate.drive.recovery import Recovery
 
 log = logging.getLogger("ablate.engine")
 PROGRESS_S = 30.0  # a progress line (step, loss, samples/s, ETA) this often while training
@@ -134,10 +137,12 @@ def train_step(model: Driver, batch: dict[str, torch.Tensor], opt: torch.optim.O
 def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: OptimConfig, weights: LossWeights,
         tracker: Tracker, dt: float, checkpoint: Path | None = None, snapshot: Path | None = None,
         samples: dict[str, np.ndarray] | None = None, maps: dict[str, np.ndarray] | None = None,
-        bar: bool = False, on_eval: Callable[[Driver], dict[str, float]] | None = None) -> dict[str, float]:
+        bar: bool = False, on_eval: Callable[[Driver], dict[str, float]] | None = None,
+        recovery: Recovery | None = None) -> dict[str, float]:
     """Adam on optim.schedule; periodic validation; a final test; a checkpoint. bar: a progress bar on stderr
     (a single run at a terminal), besides the progress line every PROGRESS_S seconds. `on_eval(model)`, where
-    given, adds metrics at every evaluation (the validation split's closed loop).
+    given, adds metrics at every evaluation (the validation split's closed loop). `recovery`, where given,
+    collects its rounds of expert-labelled recovery data when their steps come and mixes them into the batches.
     Seed the model's construction too (`seed_everything` before `build_model`) for a repeatable run.
 
     `snapshot`: every cfg.snapshot_every steps the whole training state (weights, optimiser, schedule, data
@@ -189,8 +194,11 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
     progress = tqdm(total=cfg.steps, initial=first - 1, desc="training", unit="step", disable=not bar or rank != 0,
                     leave=False, dynamic_ncols=True)
     for step in range(first, cfg.steps + 1):
+        if recovery is not None and (cost := recovery.before_step(model, step)) and rank == 0:
+            tracker.log_metrics(cost, step)  # a round's drives and labels: not training time
         t0 = time.perf_counter()
-        batch = shard(next(batches), rank, world)
+        batch = next(batches)
+        batch = shard(recovery.mix(batch, step) if recovery is not None else batch, rank, world)
         t1 = time.perf_counter()
         values = train_step(wrapped, batch, opt, weights, step, optim.grad_clip, cfg.channels_last, cfg.precision)
         sched.step()

@@ -190,7 +190,8 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
     final = fit(model, ds["train"], ds["val"], ds["test"], replace(app.trainer, seed=app.seed), app.optim, app.loss,
                 run if run is not None else MemoryTracker(), app.world.dt_s, ckpt if run is not None else None,
                 out_dir / "snapshot.pt", samples, maps, bar=not multirun and sys.stderr.isatty(),
-                on_eval=val_drive if val_drive is not None and app.closed_loop.val_every_eval else None)
+                on_eval=val_drive if val_drive is not None and app.closed_loop.val_every_eval else None,
+                recovery=_recovery(app, run) if app.data.recovery.rounds else None)
     if run is None:
         return final
     run.log_artifact(ckpt, "checkpoint")
@@ -204,6 +205,16 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
     write_samples(out_dir / SAMPLES_FILE, samples)
     run.log_artifact(out_dir / SAMPLES_FILE, "samples")  # per-sample test metrics: the claims pair them by scene
     return final
+
+
+def _recovery(app, run):
+    """The run's rounds of expert-labelled recovery data (data.recovery), kept under <data.root>/recovery/<run id>."""
+    from ablate.data.cache import split_world
+    from ablate.drive.recovery import Recovery
+
+    return Recovery(app.data.recovery, split_world(app.world, app.data, "train"), app.raster, app.data.train.seeds,
+                    app.trainer.steps, Path(app.data.root) / "recovery", run.run_id if run is not None else "local",
+                    app.seed, app.trainer.channels_last)
 
 
 def _val_drive(app):

@@ -79,7 +79,12 @@ def cache_key(world: WorldConfig, raster: RasterConfig, split: SplitConfig) -> s
 
 def sample_record(seed: int, world: WorldConfig, raster: RasterConfig) -> tuple[dict[str, np.ndarray | int], dict]:
     """Everything a cache stores about one seed: arrays and a JSON-able description."""
-    scene = generate(seed, world)
+    return scene_record(generate(seed, world), raster)
+
+
+def scene_record(scene, raster: RasterConfig) -> tuple[dict[str, np.ndarray | int], dict]:
+    """A sample of one scene at its frame (a seed's, or a state a policy drove into: ablate/drive/recovery.py)."""
+    seed = scene.seed
     r = Renderer(scene, raster).render()
     pose = scene.ego_pose
     obj = r.objects_future

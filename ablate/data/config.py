@@ -21,6 +21,26 @@ class SplitConfig:
 
 
 @dataclass
+class RecoveryConfig:
+    """Expert-labelled recovery data (DAgger): in rounds during training, the current policy drives training
+    scenes closed loop, the states it visits are recorded, each is labelled with the plan the expert would make from
+    there, and the samples join training (ablate/drive/recovery.py)."""
+    RANGES: ClassVar[dict[str, str]] = {"rounds": ">= 0", "scenes": ">= 1", "horizon_s": "> 0", "record_every": ">= 1",
+                                        "share": "[0, 1]", "start_frac": "[0, 1)"}
+    rounds: int = 0  # 0: off
+    scenes: int = 32  # training-split scenes the policy drives per round (the next ones each round)
+    horizon_s: float = 6.0  # how long each is driven
+    record_every: int = 2  # a visited state is recorded every this many steps of a drive
+    share: float = 0.25  # of every training batch once a round's samples exist
+    start_frac: float = 0.5  # the first round at this fraction of training; the others evenly from there to the end
+
+    def round_steps(self, steps: int) -> list[int]:
+        """The training step at which each round collects (before training that step)."""
+        return [max(1, round(steps * (self.start_frac + (1 - self.start_frac) * r / self.rounds)))
+                for r in range(self.rounds)]
+
+
+@dataclass
 class DataConfig:
     RANGES: ClassVar[dict[str, str]] = {"workers": ">= 0", "past_dropout": "[0, 1]", "perturb_train": "[0, 1]"}
     root: str = "runs/cache"
@@ -30,8 +50,11 @@ class DataConfig:
     train: SplitConfig = field(default_factory=lambda: SplitConfig(0, 256))
     val: SplitConfig = field(default_factory=lambda: SplitConfig(1_000_000, 64))
     test: SplitConfig = field(default_factory=lambda: SplitConfig(2_000_000, 64))
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
 
     def __post_init__(self) -> None:
+        if isinstance(self.recovery, dict):
+            self.recovery = RecoveryConfig(**self.recovery)
         for name in SPLITS:
             sp = getattr(self, name)
             if isinstance(sp, dict):

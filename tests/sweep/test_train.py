@@ -366,3 +366,19 @@ def test_a_single_run_says_how_far_it_is_and_ends_with_a_summary(tmp_path):
 def test_help_prints_the_examples_first():
     res = subprocess.run([sys.executable, "-m", "ablate.train", "--help"], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0 and "model/attention=atrous,local" in res.stdout.split("Hydra's own help")[0]
+
+
+@pytest.mark.slow
+def test_a_run_with_recovery_data_collects_its_round_and_says_what_it_cost(tmp_path):
+    """data.recovery (conf/recipe/dagger.yaml): the round comes at its step, is kept under the data root with the
+    run as its provenance, and its cost is logged on the run."""
+    res = train(tmp_path, *TINY, "trainer.steps=4", "trainer.eval_every=4", "data.recovery.rounds=1",
+                "data.recovery.scenes=2", "data.recovery.horizon_s=1", "closed_loop.enabled=false",
+                "interpret.enabled=false")
+    assert res.returncode == 0, res.stderr[-2000:]
+    s = store(tmp_path)
+    runs = s.client.search_runs([s.experiment_id], "")
+    m = runs[0].data.metrics
+    assert m["recovery.samples"] > 0 and m["recovery.round_s"] > 0
+    manifest = (tmp_path / "cache" / "recovery" / runs[0].info.run_id / "round-0" / "manifest.json").read_text()
+    assert f'"policy_run": "{runs[0].info.run_id}"' in manifest and '"at_step": 2' in manifest

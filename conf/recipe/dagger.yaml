@@ -1,0 +1,8 @@
+# @package _global_
+# expert-labelled recovery data (DAgger): two rounds, at half and three quarters of training, of 32 training scenes driven by the policy, their visited states labelled by the expert; a quarter of every batch from them
+data:
+  recovery:
+    rounds: 2
+    scenes: 32
+    share: 0.25
+    start_frac: 0.5
