@@ -62,7 +62,7 @@ lint: dev
 	$(BIN)/python scripts/import_cycles.py
 
 test: lint services
-	$(BIN)/python -m pytest -q --durations=15 -m "slow or not slow"
+	$(BIN)/python -m pytest -q -n 0 --durations=15 -m "slow or not slow"
 
 # The fast tier: no services, no slow tests (under two minutes on two cores).
 test-fast: lint
