@@ -82,10 +82,11 @@ class StaticGeometry:
         for lane in m.lanes.values():
             self.centres.append(lane.path.xy)
             self.speeds.append((lane.path.xy, int(min(255, round(255 * lane.speed_limit_mps / SPEED_SCALE_MPS)))))
-            if not lane.in_junction:
+            if not lane.in_junction and not m.lines:
                 for side in (1, -1):
                     x, y, _ = lane.path.pose(lane.path.s, side * lane.width_m / 2)
                     self.boundaries.append(np.stack([x, y], 1))
+        self.boundaries += list(m.lines)
         self.stop_polys = [stop_line_polygon(m, l) for l in m.stop_lines]
         octagon = 0.7 * np.stack([np.cos(np.arange(8) * np.pi / 4 + np.pi / 8), np.sin(np.arange(8) * np.pi / 4 + np.pi / 8)], 1)
         self.stop_polys += [stop_sign_position(m, l) + octagon for l in m.stop_lines if l.stop_sign]

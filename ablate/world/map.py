@@ -68,6 +68,8 @@ class RoadMap:
     crosswalks: list[Crosswalk] = field(default_factory=list)
     lights: dict[int, TrafficLight] = field(default_factory=dict)
     junctions: list[np.ndarray] = field(default_factory=list)  # drivable polygons not covered by lanes
+    # polylines drawn as the lanes' boundaries instead of their widths' edges (a log's road lines and edges)
+    lines: list[np.ndarray] = field(default_factory=list)
     _next_id: int = 1000
     _paths: dict[tuple[int, ...], Path] = field(default_factory=dict)
 

@@ -101,8 +101,15 @@ class Scene:
 
     # ---- causes ------------------------------------------------------------------------
     @property
+    def causes_known(self) -> bool:
+        """False for a driving log (ablate/womd/): its driver's reasons are not recorded."""
+        return self.sim.binding is not None
+
+    @property
     def causes(self) -> list[Cause]:
-        """What bound the expert's decisions over its plan (steps now .. now + K - 1)."""
+        """What bound the expert's decisions over its plan (steps now .. now + K - 1); none where unknown."""
+        if self.sim.binding is None:
+            return []
         seen: dict[tuple[str, int], None] = {}
         for step in range(self.index, min(self.index + self.cfg.future_steps, len(self.sim.binding))):  # a drive may end early
             for key in self.sim.binding[step]:

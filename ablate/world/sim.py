@@ -39,7 +39,7 @@ class SimResult:
     tracks: np.ndarray  # (N, T, 4) x, y, yaw, speed
     light_ids: list[int]
     light_states: np.ndarray  # (L, T) index into LIGHT_STATES
-    binding: list[list[tuple[str, int]]]  # per step: what bound the expert's decision
+    binding: list[list[tuple[str, int]]] | None  # per step: what bound the expert's decision (None: unknown, a log)
     route: Path
     ego_s: np.ndarray  # (T,) arc length of the ego on its route
 

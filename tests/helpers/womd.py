@@ -17,9 +17,9 @@ def _line(pts, field):
 
 
 def scenario(i: int = 0, speed_mps: float = 8.0):
-    """A straight road east with the SDC on it; a signal cycling green -> yellow -> red on its lane at x = 60 m, a
-    stop sign, a crosswalk, a speed bump and a driveway beside it; a lead car; a pedestrian with invalid steps; a car
-    that enters at step 30."""
+    """A straight road east with the SDC on it at x = 0 at the current step; a signal cycling green -> yellow ->
+    red on its lane at x = 30 m, a stop sign on the lane beside it at x = 20 m, a crosswalk at x = 15-19 m, a speed
+    bump and a driveway; a lead car; a pedestrian on the crosswalk with invalid steps; a car that enters at step 30."""
     s = C["Scenario"](scenario_id=f"synthetic-{i:04d}", current_time_index=CURRENT, sdc_track_index=0)
     s.timestamps_seconds.extend(k / HZ for k in range(STEPS))
     ego = s.tracks.add(id=100 + i, object_type=1)
@@ -33,7 +33,7 @@ def scenario(i: int = 0, speed_mps: float = 8.0):
                         velocity_x=6.0, valid=True)
     ped = s.tracks.add(id=300, object_type=2)
     for k in range(STEPS):
-        ped.states.add(center_x=40.0, center_y=-6.0 + 0.1 * k, length=0.6, width=0.6, height=1.8,
+        ped.states.add(center_x=17.0, center_y=-6.0 + 0.1 * k, length=0.6, width=0.6, height=1.8,
                        heading=math.pi / 2, velocity_y=1.0, valid=k % 7 != 3)  # a step lost every 0.7 s
     late = s.tracks.add(id=400, object_type=1)
     for k in range(STEPS):
@@ -46,12 +46,12 @@ def scenario(i: int = 0, speed_mps: float = 8.0):
     lane = s.map_features.add(id=1)
     lane.lane.speed_limit_mph = 25.0
     lane.lane.type = 2
-    _line([(x, 0.0) for x in range(-100, 61, 2)], lane.lane.polyline)
+    _line([(x, 0.0) for x in range(-100, 31, 2)], lane.lane.polyline)
     lane.lane.exit_lanes.append(2)
     nxt = s.map_features.add(id=2)
     nxt.lane.speed_limit_mph = 35.0
     nxt.lane.type = 2
-    _line([(x, 0.0) for x in range(60, 201, 2)], nxt.lane.polyline)
+    _line([(x, 0.0) for x in range(30, 201, 2)], nxt.lane.polyline)
     nxt.lane.entry_lanes.append(1)
     side = s.map_features.add(id=3)
     side.lane.speed_limit_mph = 25.0
@@ -65,9 +65,9 @@ def scenario(i: int = 0, speed_mps: float = 8.0):
         _line([(x, y) for x in range(-100, 201, 5)], edge.road_edge.polyline)
     sign = s.map_features.add(id=20)
     sign.stop_sign.lane.append(3)
-    sign.stop_sign.position.x, sign.stop_sign.position.y = 80.0, -5.6
+    sign.stop_sign.position.x, sign.stop_sign.position.y = 20.0, -5.6
     walk = s.map_features.add(id=30)
-    _line([(38.0, -6.0), (42.0, -6.0), (42.0, 2.0), (38.0, 2.0)], walk.crosswalk.polygon)
+    _line([(15.0, -6.0), (19.0, -6.0), (19.0, 2.0), (15.0, 2.0)], walk.crosswalk.polygon)
     bump = s.map_features.add(id=31)
     _line([(100.0, -1.7), (101.0, -1.7), (101.0, 1.7), (100.0, 1.7)], bump.speed_bump.polygon)
     drive = s.map_features.add(id=32)
@@ -76,7 +76,7 @@ def scenario(i: int = 0, speed_mps: float = 8.0):
         state = 6 if k < 30 else 5 if k < 40 else 4
         dyn = s.dynamic_map_states.add()
         ls = dyn.lane_states.add(lane=1, state=state)
-        ls.stop_point.x, ls.stop_point.y = 59.0, 0.0
+        ls.stop_point.x, ls.stop_point.y = 29.0, 0.0
     return s
 
 
