@@ -11,10 +11,12 @@ import torch
 from ablate import losses, metrics
 from ablate.models import decode
 from ablate.models.driver import Driver, DriverOutput
-from ablate.raster.channels import target_names
+from ablate.raster.channels import CHANNELS, target_names
 from ablate.recipe import LossWeights
 from ablate.world import KINDS
 from ablate.world.scenarios import EGO_LENGTH_M, EGO_WIDTH_M
+
+ROUTE = CHANNELS.index("route")
 
 
 def prepare(batch: dict[str, torch.Tensor], channels_last: bool, device: torch.device | None = None) -> torch.Tensor:
@@ -105,6 +107,14 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
         add("_kind", batch["kind"])
         scenes.append(batch["seed"].long().reshape(-1))  # the world seed of each sample: what paired runs match on
         add("_nonroad", batch["cause_kinds"][:, 1:].any(1))  # some cause other than the road ahead
+        # the trivial maps every attention is judged beside: uniform (lift 1; its peak a random cell) and the road
+        # ahead (the ego's route as far as its speed carries it over the plan)
+        road = metrics.road_ahead(batch["inputs"][:, ROUTE].float() / 255.0, batch["ego_past"][:, -1, 3], K * dt,
+                                  grid.stride, grid.size_px, grid.m_per_px, grid.ego_ahead_frac)
+        for k, v in metrics.cause_scores(road, t.cause).items():
+            add(f"road_ahead_{k}", v)
+        covered = t.cause.flatten(1)
+        add("uniform_cause_hit", torch.where(covered.mean(1) > 0, (covered > 0).float().mean(1), float("nan")))
         for name, alpha in (("", out.attention), ("object_", out.object_attention)):
             if alpha is None:
                 continue
@@ -113,6 +123,7 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
             add(f"{name}entropy_norm", s_norm)
             for k, v in metrics.cause_scores(alpha, t.cause).items():
                 add(f"{name}{k}", v)
+            add(f"{name}cause_lift_over_baseline", metrics.lift_over_baseline(alpha, road, t.cause))
     cat = {k: torch.cat(v) for k, v in rows.items()}
     if maps is not None:
         maps.update({k: torch.cat(v).numpy() for k, v in kept.items()})

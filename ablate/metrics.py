@@ -73,6 +73,34 @@ def cause_scores(alpha: torch.Tensor, cause: torch.Tensor) -> dict[str, torch.Te
             "cause_hit": torch.where(empty, nan, hit)}
 
 
+def road_ahead(route: torch.Tensor, speed: torch.Tensor, horizon_s: float, stride: int, size_px: int, m_per_px: float,
+               ego_ahead_frac: float, min_reach_m: float = 5.0) -> torch.Tensor:
+    """A trivial attention map: its mass on the ego's own route ahead, as far as its current speed carries it over
+    the plan's horizon (at least `min_reach_m`), pooled to the grid; uniform where that strip is empty.
+    route (N, H, W) in [0, 1] (the input's route channel), speed (N,) m/s -> (N, h, w) summing to 1."""
+    from ablate.raster.frame import to_metres
+
+    H = route.shape[-1]
+    rows = torch.arange(H, dtype=torch.float32) + 0.5
+    x, _ = to_metres(torch.zeros(()), rows, size_px, m_per_px, ego_ahead_frac)  # (H,) metres ahead of each row
+    reach = torch.clamp(speed.float() * horizon_s, min=min_reach_m)
+    ahead = (x[None, :] >= 0) & (x[None, :] <= reach[:, None])  # (N, H)
+    m = route.float() * ahead[:, :, None]
+    m = torch.nn.functional.avg_pool2d(m[:, None], stride)[:, 0] if stride > 1 else m
+    total = m.flatten(1).sum(1)
+    uniform = torch.full_like(m, 1.0 / m[0].numel())
+    return torch.where(total[:, None, None] > 0, m / total.clamp_min(1e-12)[:, None, None], uniform)
+
+
+def lift_over_baseline(alpha: torch.Tensor, baseline: torch.Tensor, cause: torch.Tensor) -> torch.Tensor:
+    """A map's mass on the cause over the best trivial map's (uniform, or `baseline`): 1 = no better than the
+    better of the two. NaN where the cause covers nothing."""
+    a, b, c = alpha.flatten(1), baseline.flatten(1), cause.flatten(1)
+    share = c.mean(1)
+    best = torch.maximum(share, (b * c).sum(1))
+    return torch.where(share <= 0, torch.full_like(share, float("nan")), (a * c).sum(1) / best.clamp_min(1e-12))
+
+
 def constant_velocity(ego_past: torch.Tensor, steps: int, dt: float) -> torch.Tensor:
     """The floor every model must beat: keep the current speed and heading. ego_past (N, P, 4) -> (N, K, 2)."""
     v = ego_past[:, -1, 3]  # current speed, m/s; heading 0 in the ego frame

@@ -135,7 +135,8 @@ def test_fit_logs_validation_and_test_and_saves_a_loadable_checkpoint(data, tmp_
     steps_with_val = [s for s, v in tracker.history if "val/ade" in v]
     assert steps_with_val == [2, 4]
     for key in ("test/ade", "test/fde", "test/cv_ade", "test/collision_m2", "test/collision_rate", "test/offroad_rate",
-                "test/entropy", "test/entropy_norm", "test/cause_mass", "test/cause_lift", "test/loss_waypoint"):
+                "test/entropy", "test/entropy_norm", "test/cause_mass", "test/cause_lift", "test/loss_waypoint",
+                "test/road_ahead_cause_lift", "test/uniform_cause_hit", "test/cause_lift_over_baseline"):
         assert key in final and math.isfinite(final[key]), key
     lrs = [v["train/lr"] for _, v in tracker.history if "train/lr" in v]
     assert lrs == sorted(lrs, reverse=True) and lrs[0] < OptimConfig().lr  # exponential decay

@@ -2,6 +2,7 @@
 
 import math
 
+import pytest
 import torch
 
 from ablate import metrics
@@ -120,3 +121,37 @@ def test_the_offset_loss_reads_the_expert_s_cell_and_with_reach_its_neighbours()
     exact[0, 0, 0] = 0.4 + torch.tensor([-1.0, 0.0, 1.0])[None, :].expand(3, 3) * -1
     exact[0, 0, 1] = -0.2 + torch.tensor([-1.0, 0.0, 1.0])[:, None].expand(3, 3) * -1
     assert losses.offset(SimpleNamespace(offset=exact, offset_reach=1), t).item() < 1e-6
+
+
+def test_the_road_ahead_map_covers_the_route_as_far_as_the_speed_carries_it():
+    """size 40 px at 0.5 m/px, the ego at row 32: a route strip down the middle; at 5 m/s over 2 s the map puts its
+    mass on the strip's rows 10 m ahead and no further, none behind; a standing ego gets the 5 m minimum."""
+    from ablate.raster.frame import to_metres
+
+    route = torch.zeros(2, 40, 40)
+    route[:, :, 18:22] = 1.0
+    m = metrics.road_ahead(route, torch.tensor([5.0, 0.0]), 2.0, 1, 40, 0.5, 0.8)
+    assert torch.allclose(m.flatten(1).sum(1), torch.ones(2))
+    x, _ = to_metres(0.0, torch.arange(40) + 0.5, 40, 0.5, 0.8)
+    rows = m.sum(2)  # (2, H): mass per row
+    assert (rows[0][(x > 10.0) | (x < 0)] == 0).all() and (rows[0][(x >= 0) & (x <= 10.0)] > 0).all()
+    assert (rows[1][x > 5.0] == 0).all() and rows[1][(x >= 0) & (x <= 5.0)].sum() == pytest.approx(1.0)
+    assert (m[:, :, :18] == 0).all()  # off the route: nothing
+    empty = metrics.road_ahead(torch.zeros(1, 40, 40), torch.tensor([5.0]), 2.0, 4, 40, 0.5, 0.8)
+    assert torch.allclose(empty, torch.full((1, 10, 10), 0.01))  # no route in view: uniform
+
+
+def test_lift_over_the_best_trivial_map():
+    cause = torch.zeros(3, 4, 4)
+    cause[:, 0, 0] = 1.0  # one cell of 16
+    road = torch.zeros(3, 4, 4)
+    road[:, 0, :] = 0.25  # a road-ahead map with a quarter of its mass on the cause: lift 4 over uniform
+    on_cause = torch.zeros(3, 4, 4)
+    on_cause[:, 0, 0] = 1.0
+    uniform = torch.full((3, 4, 4), 1 / 16)
+    got = metrics.lift_over_baseline(torch.stack([on_cause[0], road[0], uniform[0]]), road, cause)
+    assert got.tolist() == pytest.approx([4.0, 1.0, 0.25])  # all on it: 4x the road's; the road itself: 1
+    weak = torch.zeros(1, 4, 4)
+    weak[0, 3, :] = 0.25  # a baseline that misses the cause: uniform is the better one, lift over it as before
+    assert metrics.lift_over_baseline(on_cause[:1], weak, cause[:1]).item() == pytest.approx(16.0)
+    assert math.isnan(metrics.lift_over_baseline(on_cause[:1], road[:1], torch.zeros(1, 4, 4)).item())

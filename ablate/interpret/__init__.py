@@ -12,8 +12,8 @@ __all__ = ["InterpretConfig", "interpret"]
 
 def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | str,
               cache: Path | str | None = None, maps: dict | None = None) -> dict[str, float]:
-    """Write every artifact under `out` for a model with attention; the counterfactual scores (test.cf_*)
-    are returned for logging. `cache`: a folder where the scenes (the same for
+    """Write every artifact under `out` for a model with attention; the counterfactual scores (test.cf_*) and the
+    model-randomisation sanity check's (test.sanity_*, ablate/interpret/faithful.py) are returned for logging. `cache`: a folder where the scenes (the same for
     every variant) are kept after the first variant simulated and rendered them. `maps`: the test split's
     attention maps and waypoints where the evaluation kept them (`evaluate(maps=...)`), else computed here."""
     from ablate.interpret.artifacts import Painter, episodes, panel
@@ -34,4 +34,11 @@ def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | s
     histogram(res, out, f"attention weights over {len(meta)} test scenes")
     failures(res, test_ds, meta, cfg.failures, paint, out)
     _, summary = counterfactuals(model, groups["pairs"], cfg.pairs_shown, paint, out)
+    if cfg.sanity_samples:
+        from ablate.interpret.artifacts import forward
+        from ablate.interpret.faithful import sanity
+
+        n = min(cfg.sanity_samples, len(test_ds))
+        inputs, speeds = test_ds.arrays["inputs"][:n], test_ds.arrays["ego_past"][:n, -1, 3]
+        summary.update(sanity(model, lambda m: forward(m, inputs, speeds)["attention"]))
     return summary

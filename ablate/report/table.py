@@ -30,6 +30,9 @@ METRICS = {
     "test.cause_mass": ("mass on cause", False),
     "test.cause_lift": ("lift", False),
     "test.cause_hit": ("hit rate", False),
+    "test.cause_lift_over_baseline": ("lift over trivial", False),  # over the better of uniform and the road ahead
+    "test.sanity_rho": ("sanity ρ (weights random)", True),  # ablate/interpret/faithful.py: lower = the map changed
+    "test.sanity_pass": ("sanity check passed", False),
     "test.cf_jsd": ("CF shift (JSD)", False),
     "test.cf_mass_left": ("CF mass left", False),
     "test.cf_traj_change_m": ("CF traj. change (m)", None),
@@ -69,7 +72,8 @@ MIN_RUNS_RANKED = 5
 REFERENCE_NAMES = {"expert": "expert (reference)", "cv": "constant velocity (reference)", "idm": "IDM (reference)"}
 SUITE = re.compile(r"suite\.(\w+)\.pass")  # a stress suite's pass rate (ablate/drive/suites.py)
 # also reported per scenario kind: test.cause_lift.<kind>; "nonroad": every sample whose cause is not the road
-BY_KIND = ("test.cause_lift", "test.cause_hit", "test.ade_ratio")
+BY_KIND = ("test.cause_lift", "test.cause_hit", "test.ade_ratio", "test.cause_lift_over_baseline",
+           "test.road_ahead_cause_lift", "test.road_ahead_cause_hit")
 
 
 def t95(dof: int) -> float:
@@ -302,6 +306,16 @@ def by_kind(rep: Report) -> str:
                 lift, hit = cells.get(f"test.cause_lift.{kind}"), cells.get(f"test.cause_hit.{kind}")
                 parts.append(f"{lift.mean:.2f} ({hit.mean:.2f})" if lift and hit else "–")
             out.append(f"| {v} | " + " | ".join(parts) + " |")
+        road = next((cells for _, cells in attn if any(k.startswith("test.road_ahead_cause_lift.") for k in cells)), None)
+        if road is not None:  # the same test scenes for every row: the trivial map's scores are one row
+            out.append("| *road ahead (a trivial map)* | " + " | ".join(
+                f"{road[f'test.road_ahead_cause_lift.{k}'].mean:.2f} ({road[f'test.road_ahead_cause_hit.{k}'].mean:.2f})"
+                if f"test.road_ahead_cause_lift.{k}" in road else "–" for k in kinds) + " |")
+            out += ["", "lift over the better trivial map (uniform, or the road ahead: the ego's route as far as its "
+                    "speed carries it over the plan), test split; 1 = no better than a map that knows nothing", "", *header]
+            for v, cells in attn:
+                out.append(f"| {v} | " + " | ".join(fmt(cells.get(f"test.cause_lift_over_baseline.{k}"), 2) for k in kinds)
+                           + " |")
     return "\n".join(out)
 
 

@@ -28,7 +28,9 @@ def report():
     kinds = {"A": {"test.ade_ratio.cruise": Cell([1.5])},
              "F": {"test.ade_ratio.cruise": Cell([1.2]), "test.cause_lift.cruise": Cell([4.0]),
                    "test.cause_hit.cruise": Cell([0.5]), "test.cause_lift.nonroad": Cell([2.0]),
-                   "test.cause_hit.nonroad": Cell([0.25])}}
+                   "test.cause_hit.nonroad": Cell([0.25]), "test.road_ahead_cause_lift.cruise": Cell([5.0]),
+                   "test.road_ahead_cause_hit.cruise": Cell([0.75]), "test.cause_lift_over_baseline.cruise": Cell([0.8]),
+                   "test.cause_lift_over_baseline.nonroad": Cell([1.5])}}
     diags = {"A": {"test.ade_soft": Cell([0.31]), "test.top1_k1": Cell([0.9])}}
     return Report(rows, [], kinds, diags)
 
@@ -44,6 +46,8 @@ def test_diagnostics_and_per_kind_tables():
     kinds = by_kind(report())
     assert "| A | 1.50 |" in kinds and "| F | 1.20 |" in kinds
     assert "| F | 4.00 (0.50) | 2.00 (0.25) |" in kinds  # nonroad last
+    assert "| *road ahead (a trivial map)* | 5.00 (0.75) | – |" in kinds  # on cruise scenes it beats F's attention
+    assert kinds.split("lift over the better trivial map")[1].count("| F | 0.80 | 1.50 |") == 1
 
 
 def test_t95_is_students():

@@ -1,0 +1,56 @@
+"""The model-randomisation sanity check: a trained driver's maps must change once its weights are random; a map
+that does not depend on the weights fails it."""
+
+import numpy as np
+import torch
+
+from ablate.config import load
+from ablate.interpret.faithful import SANITY_MAX_RHO, rank_correlation, sanity
+from ablate.models import build_model
+
+
+def test_rank_correlation_per_map():
+    rng = np.random.default_rng(0)
+    a = rng.random((3, 4, 4))
+    b = np.stack([a[0], -a[1], np.full((4, 4), 0.5)])
+    assert np.allclose(rank_correlation(a, b)[:2], [1.0, -1.0]) and rank_correlation(a, b)[2] == 0.0
+    assert rank_correlation(np.ones((1, 2, 2)), np.ones((1, 2, 2)))[0] == 1.0
+
+
+class Fixed(torch.nn.Module):
+    """A driver whose map ignores its weights: the input's own route channel, normalised (its head still learns)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.head = torch.nn.Linear(4, 4)
+
+    def maps(self, x: torch.Tensor) -> np.ndarray:
+        m = torch.nn.functional.avg_pool2d(x[:, 4:5].float(), 8)[:, 0] + 1e-3 * torch.arange(144).reshape(12, 12)
+        return (m / m.flatten(1).sum(1)[:, None, None]).numpy()
+
+
+def test_a_map_independent_of_the_weights_fails_and_a_trained_driver_s_depends_on_them():
+    x = torch.zeros(4, 17, 96, 96, dtype=torch.uint8)
+    x[:, 4, :, 40:56] = 255
+    x[:, 0] = torch.randint(0, 255, (4, 96, 96), generator=torch.Generator().manual_seed(0), dtype=torch.uint8)
+    fixed = Fixed()
+    got = sanity(fixed, lambda m: m.maps(x))
+    assert got["test.sanity_rho"] == 1.0 and got["test.sanity_pass"] == 0.0
+    app = load(["variant=B", "model/feature_net=debug"])
+    torch.manual_seed(0)
+    model = build_model(app.model, app.raster, app.world).eval()
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    from ablate.raster.channels import channel_names
+
+    C, n = len(channel_names(app.world.past_frames)), app.raster.size_px
+    inputs = torch.from_numpy(np.random.default_rng(0).integers(0, 255, (4, C, n, n), dtype=np.uint8))
+    speeds = torch.full((4,), 8.0)
+
+    def maps_of(m):
+        with torch.no_grad():
+            return m.eval()(inputs, speeds).attention.numpy()
+
+    got = sanity(model, maps_of)
+    stages = [k for k in got if k.startswith("test.sanity_rho.")]
+    assert len(stages) >= 2 and got["test.sanity_rho"] < SANITY_MAX_RHO and got["test.sanity_pass"] == 1.0
+    assert all(torch.equal(before[k], v) for k, v in model.state_dict().items())  # randomised a copy, not the model
