@@ -77,6 +77,8 @@ def test_counterfactual_scores_are_logged_and_bounded(runs):
         pairs = json.loads((folder / "counterfactual.json").read_text())["pairs"]
         assert len(pairs) == scores["test.cf_pairs"] and sum("files" in p for p in pairs) == CFG.pairs_shown
         assert all(p["change"].startswith(("without", "light")) for p in pairs)
+        assert -1.0 <= scores["test.sanity_rho"] <= 1.0 and scores["test.sanity_pass"] in (0.0, 1.0)
+        assert any(k.startswith("test.sanity_rho.") for k in scores)  # one figure per randomised group
 
 
 def test_a_model_without_attention_is_refused(test_split, tmp_path):
