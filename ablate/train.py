@@ -32,7 +32,7 @@ from ablate import tracking
 from ablate.config import CONF_DIR, ConfigError, container, load, run_label, to_object
 from ablate.identity import PARENT_ENV, SWEPT_ENV, code_digest, config_hash, config_key, flatten, git_commit
 from ablate.preflight import expand, preflight
-from ablate.report.samples import SAMPLES_FILE, write_samples
+from ablate.report.samples import MAPS_KEPT, SAMPLES_FILE, write_samples
 from ablate.sweep.callbacks import JOB_STATUS
 from ablate.sweep.plan import Plan, Refuse, Resume, Reuse, Skip, Train, plan_job
 
@@ -202,6 +202,10 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
         final.update(_interpret(run, model.cpu(), app, ds["test"], out_dir / "interpret", maps, at))
     if app.closed_loop.enabled:
         final.update(_closed_loop(run, model.cpu(), app, out_dir / "closed_loop", samples, at))
+    if maps.get("attention") is not None:  # a few maps, for their stability across seeds (report.render.stability)
+        import numpy as np
+
+        samples["attention_map"] = np.asarray(maps["attention"][:MAPS_KEPT], dtype=np.float16)
     write_samples(out_dir / SAMPLES_FILE, samples)
     run.log_artifact(out_dir / SAMPLES_FILE, "samples")  # per-sample test metrics: the claims pair them by scene
     return final

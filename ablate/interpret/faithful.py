@@ -3,7 +3,7 @@
 The model-randomisation sanity check (Adebayo et al., 2018, cascading): the driver's parameter groups are
 re-initialised one by one from the output side down (its direct children in reverse order of definition), and
 after each the attention maps of the same test inputs are compared with the trained model's by rank correlation
-(Spearman's ρ per sample, averaged). A map that barely changes once every weight is random explains nothing about
+(Spearman's ρ per sample, averaged; `rank_correlation`, which the report also uses for the maps of two seeds). A map that barely changes once every weight is random explains nothing about
 what the model learnt: the check passes when ρ, all groups random, is below `SANITY_MAX_RHO`.
 """
 
@@ -12,7 +12,6 @@ from __future__ import annotations
 import copy
 
 import numpy as np
-import torch
 from scipy import stats
 
 SANITY_MAX_RHO = 0.5  # all weights random, the maps must rank the cells differently than this
@@ -30,16 +29,18 @@ def rank_correlation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where((va > 0) & (vb > 0), rho, np.where((va == 0) & (vb == 0), 1.0, 0.0))
 
 
-def _reinit(module: torch.nn.Module) -> None:
+def _reinit(module) -> None:
     for m in module.modules():
         if hasattr(m, "reset_parameters"):
             m.reset_parameters()
 
 
-def sanity(model: torch.nn.Module, maps_of, seed: int = 0) -> dict[str, float]:
+def sanity(model, maps_of, seed: int = 0) -> dict[str, float]:
     """The cascading check. `maps_of(model)` -> the attention maps (N, h, w) of a fixed set of inputs.
     -> test.sanity_rho.<group> after each group is randomised (output side first), test.sanity_rho (all of them)
     and test.sanity_pass (1: the maps changed enough)."""
+    import torch
+
     trained = maps_of(model)
     rand = copy.deepcopy(model)
     out: dict[str, float] = {}

@@ -129,8 +129,9 @@ def load(folder: Path) -> Bundle:
 
 
 def per_sample(x: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """What a bundle keeps of a run's per-sample arrays: the one-dimensional ones (per-step arrays stay in the store)."""
-    return {k: v for k, v in x.items() if v.ndim == 1}
+    """What a bundle keeps of a run's per-sample arrays: the one-dimensional ones (per-step arrays stay in the
+    store) and the few attention maps kept for their stability across seeds (`attention_map`)."""
+    return {k: v for k, v in x.items() if v.ndim == 1 or k == "attention_map"}
 
 
 def export(store, parents: list[str]) -> Bundle:

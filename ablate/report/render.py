@@ -48,6 +48,8 @@ def markdown(rep: Report, names=None) -> str:
         text += "\n\n" + diagnostics(rep)
     if rep.kinds:
         text += "\n\n" + by_kind(rep)
+    if rep.stability:
+        text += "\n\n" + rep.stability
     if rep.closed:
         text += "\n\n" + closed_loop(rep)
     if rep.claims:
@@ -180,6 +182,36 @@ def claims(bundle, config: Path | None = None, any_code: bool = False):
                                 bundle.cpu_minutes())
 
 
+def stability(bundle) -> str:
+    """Per configuration with attention: the rank correlation (Spearman, per map, averaged) between the attention
+    maps of every two of its seeds on the same test scenes (the first MAPS_KEPT, paired by scene seed): do two seeds
+    of one variant look at the same places? "" where no configuration has two seeds with maps."""
+    import itertools
+
+    import numpy as np
+
+    from ablate.interpret.faithful import rank_correlation
+
+    rows = []
+    for label, by_seed in sorted(bundle.by_label().items()):
+        kept = {s: x for s, x in by_seed.items() if "attention_map" in x}
+        rhos = []
+        for (_, a), (_, b) in itertools.combinations(sorted(kept.items()), 2):
+            sa = {int(sc): i for i, sc in enumerate(a["scene"][: len(a["attention_map"])])}
+            pairs = [(sa[int(sc)], j) for j, sc in enumerate(b["scene"][: len(b["attention_map"])]) if int(sc) in sa]
+            if pairs:
+                ia, ib = (list(t) for t in zip(*pairs))
+                rhos.append(float(rank_correlation(a["attention_map"][ia].astype(np.float32),
+                                                   b["attention_map"][ib].astype(np.float32)).mean()))
+        if rhos:
+            rows.append(f"| {label} | {len(kept)} | {len(rhos)} | {np.mean(rhos):.3f} | {min(rhos):.3f}–{max(rhos):.3f} |")
+    if not rows:
+        return ""
+    return "\n".join(["attention across seeds: Spearman's ρ between two seeds' maps of the same test scenes (per map, "
+                      "averaged; 1: they rank the cells alike)", "",
+                      "| configuration | seeds | seed pairs | mean ρ | range |", "|---|---|---|---|---|", *rows])
+
+
 def render(rep: Report, bundle, any_code: bool = False, names=None) -> Report:
     """The claims and the Markdown of a table model, from the bundle of its runs; `names`: its columns (`pick`)."""
     from ablate.report import claims as claims_md
@@ -191,6 +223,7 @@ def render(rep: Report, bundle, any_code: bool = False, names=None) -> Report:
         rep.claims, verdicts = f"Not computed: {err}.", None
     if verdicts is not None:
         rep.claims = claims_md.markdown(verdicts[1], verdicts[0], study_note(bundle))
+    rep.stability = stability(bundle)
     rep.shown = names
     rep.markdown = markdown(rep, names)
     return rep

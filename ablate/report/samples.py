@@ -11,6 +11,7 @@ import numpy as np
 from ablate import tracking
 
 SAMPLES_FILE = "test_samples.npz"
+MAPS_KEPT = 64  # the attention maps of a run's first test samples, kept (float16) for their stability across seeds
 
 
 def write_samples(path: Path, samples: dict[str, np.ndarray]) -> None:

@@ -240,3 +240,30 @@ def test_open_loop_against_closed_loop_is_a_rank_correlation_with_its_interval()
     lo, hi = (float(x) for x in open_vs_closed(Report({}, [], per_run=noisy)).split("[")[1].split("]")[0].split(", "))
     assert lo < 0 < hi  # a weak relation over 12 runs: its interval says so
     assert open_vs_closed(Report({}, [], per_run=runs[: MIN_RUNS_RANKED - 1])) == ""
+
+
+def test_attention_stability_across_seeds_pairs_the_maps_by_scene(tmp_path):
+    """Two seeds whose maps agree (kept in another scene order) rank alike (1); a third with unrelated maps does not;
+    the bundle written and read back keeps the maps."""
+    import numpy as np
+
+    from ablate.report.bundle import Bundle, load, save
+    from ablate.report.render import stability
+
+    rng = np.random.default_rng(0)
+    maps = rng.random((8, 6, 6)).astype(np.float16)
+    scenes = np.arange(100, 108)
+    order = rng.permutation(8)
+    samples = {"h0": {"scene": scenes, "ade": np.ones(8), "attention_map": maps},
+               "h1": {"scene": scenes[order], "ade": np.ones(8), "attention_map": maps[order]},
+               "h2": {"scene": scenes, "ade": np.ones(8), "attention_map": rng.random((8, 6, 6)).astype(np.float16)}}
+    runs = [{"name": f"F-seed{s}", "label": "F", "variant": "F", "seed": str(s), "status": "FINISHED", "run_id": f"r{s}",
+             "error": "", "source_id": f"r{s}", "metrics": {}, "config_hash": f"h{s}", "config_key": "k"} for s in range(3)]
+    b = Bundle(runs, samples)
+    save(b, tmp_path / "b")
+    text = stability(load(tmp_path / "b"))
+    row = next(ln for ln in text.splitlines() if ln.startswith("| F |"))
+    _, label, seeds, pairs, mean, spread, _ = (c.strip() for c in row.split("|"))
+    assert (seeds, pairs) == ("3", "3") and spread.endswith("1.000")  # seeds 0 and 1: the same maps
+    assert float(mean) < 0.5  # two of the three pairs are unrelated
+    assert stability(Bundle(runs[:1], {"h0": samples["h0"]})) == ""  # one seed: nothing to compare

@@ -39,6 +39,8 @@ def test_the_smoke_sweep_trains_all_six_variants(smoke):
         x = read_samples(s, r.info.run_id)
         assert x is not None and len(x["closed_loop_score"]) == len(x["closed_loop_kind"]) == 8, r.data.tags["ablate.variant"]
         assert set(x["closed_loop_kind"]) <= set(range(len(KINDS))) and len(x["ade"]) > 8
+        if r.data.tags["ablate.variant"] != "A":  # a few maps kept, for their stability across seeds
+            assert x["attention_map"].dtype == np.float16 and len(x["attention_map"]) == min(64, len(x["ade"]))
         m = r.data.metrics  # the validation scenes driven too (what a recipe is chosen on), and the IDM reference
         assert "ablate.val_closed_loop_error" not in r.data.tags and m["val.closed_loop.scenes"] == 4
         assert 0 <= m["val.closed_loop.score"] <= 1 and "closed_loop_ref.idm.score" in m
