@@ -13,7 +13,8 @@ __all__ = ["InterpretConfig", "interpret"]
 def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | str,
               cache: Path | str | None = None, maps: dict | None = None) -> dict[str, float]:
     """Write every artifact under `out` for a model with attention; the counterfactual scores (test.cf_*) and the
-    model-randomisation sanity check's (test.sanity_*, ablate/interpret/faithful.py) are returned for logging. `cache`: a folder where the scenes (the same for
+    model-randomisation sanity check's and deletion's (test.sanity_*, test.faith*: ablate/interpret/faithful.py) are
+    returned for logging. `cache`: a folder where the scenes (the same for
     every variant) are kept after the first variant simulated and rendered them. `maps`: the test split's
     attention maps and waypoints where the evaluation kept them (`evaluate(maps=...)`), else computed here."""
     from ablate.interpret.artifacts import Painter, episodes, panel
@@ -41,4 +42,11 @@ def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | s
         n = min(cfg.sanity_samples, len(test_ds))
         inputs, speeds = test_ds.arrays["inputs"][:n], test_ds.arrays["ego_past"][:n, -1, 3]
         summary.update(sanity(model, lambda m: forward(m, inputs, speeds)["attention"]))
+    if cfg.deletions:
+        from ablate.interpret.artifacts import write_json
+        from ablate.interpret.faithful import deletion
+
+        rows, faith = deletion(model, world, raster, [m["seed"] for m in meta][: cfg.deletions], model.grid.stride)
+        write_json(out / "faithfulness.json", {"scenes": rows, "summary": faith})
+        summary.update(faith)
     return summary

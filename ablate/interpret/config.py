@@ -11,7 +11,7 @@ class InterpretConfig:
     RANGES: ClassVar[dict[str, str]] = {
         "panel_seed": ">= 0", "per_kind": ">= 1", "episodes": ">= 0", "episode_s": "> 0", "strip_every": ">= 1",
         "counterfactuals": ">= 0", "pairs_shown": ">= 0", "failures": ">= 0", "tile_px": ">= 1",
-        "sanity_samples": ">= 0"
+        "sanity_samples": ">= 0", "deletions": ">= 0"
     }
     enabled: bool = True  # variants without attention skip the pass whatever this says
     panel_seed: int = 3_000_000  # panel scene j of kind i: seed panel_seed + j*100 + i; episode e: + 50 + e
@@ -24,6 +24,7 @@ class InterpretConfig:
     failures: int = 6  # test scenes shown where attention misses the cause or ADE is worst
     tile_px: int = 192  # size of one picture
     sanity_samples: int = 64  # test samples of the model-randomisation sanity check (0: none)
+    deletions: int = 24  # test scenes tried for deletion by re-simulation (faithfulness; 0: none)
 
     def __post_init__(self) -> None:
         for k in ("per_kind", "strip_every", "tile_px"):

@@ -33,6 +33,7 @@ METRICS = {
     "test.cause_lift_over_baseline": ("lift over trivial", False),  # over the better of uniform and the road ahead
     "test.sanity_rho": ("sanity ρ (weights random)", True),  # ablate/interpret/faithful.py: lower = the map changed
     "test.sanity_pass": ("sanity check passed", False),
+    "test.faithfulness_m": ("faithfulness (m)", False),  # the plan's change, the attended element deleted, minus a control's
     "test.cf_jsd": ("CF shift (JSD)", False),
     "test.cf_mass_left": ("CF mass left", False),
     "test.cf_traj_change_m": ("CF traj. change (m)", None),

@@ -15,6 +15,7 @@ hydra:
 interpret:  # a lighter interpretability pass: the panel stays complete
   counterfactuals: 16
   episodes: 1
+  deletions: 8
 closed_loop:  # every variant drives a few test scenes: the machinery runs, the figures are not the point
   enabled: true
   val_scenes: 4   # and a few validation scenes (val.closed_loop.*)

@@ -14,7 +14,7 @@ from ablate.data.dataset import DrivingDataset
 from ablate.interpret import InterpretConfig, interpret
 from ablate.models import build_model
 
-CFG = InterpretConfig(episodes=1, episode_s=1.0, counterfactuals=4, pairs_shown=2, failures=2, tile_px=64)
+CFG = InterpretConfig(episodes=1, episode_s=1.0, counterfactuals=4, pairs_shown=2, failures=2, tile_px=64, deletions=6)
 
 
 @pytest.fixture(scope="module")
@@ -79,6 +79,8 @@ def test_counterfactual_scores_are_logged_and_bounded(runs):
         assert all(p["change"].startswith(("without", "light")) for p in pairs)
         assert -1.0 <= scores["test.sanity_rho"] <= 1.0 and scores["test.sanity_pass"] in (0.0, 1.0)
         assert any(k.startswith("test.sanity_rho.") for k in scores)  # one figure per randomised group
+        faith = json.loads((folder / "faithfulness.json").read_text())
+        assert len(faith["scenes"]) == faith["summary"].get("test.faith_scenes", 0) == scores.get("test.faith_scenes", 0)
 
 
 def test_a_model_without_attention_is_refused(test_split, tmp_path):

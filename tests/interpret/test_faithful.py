@@ -2,6 +2,7 @@
 that does not depend on the weights fails it."""
 
 import numpy as np
+import pytest
 import torch
 
 from ablate.config import load
@@ -54,3 +55,46 @@ def test_a_map_independent_of_the_weights_fails_and_a_trained_driver_s_depends_o
     stages = [k for k in got if k.startswith("test.sanity_rho.")]
     assert len(stages) >= 2 and got["test.sanity_rho"] < SANITY_MAX_RHO and got["test.sanity_pass"] == 1.0
     assert all(torch.equal(before[k], v) for k, v in model.state_dict().items())  # randomised a copy, not the model
+
+
+class Planted(torch.nn.Module):
+    """A driver whose map is the current objects channel, nearest the ego first; its plan reads either nothing of
+    the map (`uses_map=False`: a constant plan) or only where the map's peak is."""
+
+    def __init__(self, uses_map: bool) -> None:
+        super().__init__()
+        self.uses_map, self.w = uses_map, torch.nn.Parameter(torch.ones(()))
+        from ablate.raster.channels import channel_names
+
+        self.objects = channel_names(WORLD.past_frames).index("objects_t0")
+
+    def forward(self, x, v):
+        from types import SimpleNamespace
+
+        obj = torch.nn.functional.avg_pool2d(x[:, self.objects : self.objects + 1].float(), 8)[:, 0] / 255.0
+        h = obj.shape[-1]
+        rows, cols = torch.meshgrid(torch.arange(h), torch.arange(h), indexing="ij")
+        near = torch.exp(-0.3 * ((rows - 0.8 * h) ** 2 + (cols - h / 2) ** 2).float().sqrt())
+        m = obj * near + 1e-9
+        alpha = m / m.flatten(1).sum(1)[:, None, None]
+        peak = alpha.flatten(1).argmax(1).float()
+        k = torch.arange(1, 11).float()
+        x_m = (peak[:, None] if self.uses_map else torch.zeros_like(peak)[:, None]) * 0.1 * k * self.w
+        return SimpleNamespace(attention=alpha, object_attention=None, waypoints=torch.stack([x_m, 0 * x_m], -1))
+
+
+WORLD = load([]).world
+
+
+@pytest.mark.slow  # 40 scenes re-simulated twice
+def test_deletion_is_zero_for_a_plan_that_ignores_the_map_and_large_for_one_that_reads_its_peak():
+    from ablate.interpret.faithful import deletion
+
+    app = load([])
+    seeds = list(range(2_000_000, 2_000_040))
+    rows, flat = deletion(Planted(uses_map=False), app.world, app.raster, seeds, 8)
+    assert len(rows) >= 5 and flat["test.faithfulness_m"] == 0.0 and flat["test.faith_attended_m"] == 0.0
+    rows, peak = deletion(Planted(uses_map=True), app.world, app.raster, seeds, 8)
+    assert peak["test.faith_control_m"] == 0.0  # the peak stays where it was: the plan with it
+    assert peak["test.faith_attended_m"] > 0.0 and peak["test.faithfulness_m"] > 0.0
+    assert all(r["attended_mass"] > r["control_mass"] for r in rows)
