@@ -58,15 +58,23 @@ def test_a_map_independent_of_the_weights_fails_and_a_trained_driver_s_depends_o
 
 
 class Planted(torch.nn.Module):
-    """A driver whose map is the current objects channel, nearest the ego first; its plan reads either nothing of
-    the map (`uses_map=False`: a constant plan) or only where the map's peak is."""
+    """Two planted drivers. `uses_map=False`: its map is the current objects channel weighted by nearness to the
+    ego, computed without any weight, and its plan is a constant: it ignores its map. `uses_map=True`: its map is a
+    learnt 1x1 mix of the objects channel and the nearness (set as trained), and its plan reads only where the map's
+    peak is."""
 
     def __init__(self, uses_map: bool) -> None:
         super().__init__()
-        self.uses_map, self.w = uses_map, torch.nn.Parameter(torch.ones(()))
         from ablate.raster.channels import channel_names
 
-        self.objects = channel_names(WORLD.past_frames).index("objects_t0")
+        self.uses_map, self.objects = uses_map, channel_names(WORLD.past_frames).index("objects_t0")
+        self.mix = torch.nn.Conv2d(2, 1, 1)
+        self.prior = torch.nn.Linear(1, 144)  # a learnt prior per cell of the 12 x 12 grid, flat once trained
+        with torch.no_grad():
+            self.mix.weight.copy_(torch.tensor([5.0, 5.0]).reshape(1, 2, 1, 1))
+            self.mix.bias.zero_()
+            self.prior.weight.zero_()
+            self.prior.bias.zero_()
 
     def forward(self, x, v):
         from types import SimpleNamespace
@@ -74,12 +82,16 @@ class Planted(torch.nn.Module):
         obj = torch.nn.functional.avg_pool2d(x[:, self.objects : self.objects + 1].float(), 8)[:, 0] / 255.0
         h = obj.shape[-1]
         rows, cols = torch.meshgrid(torch.arange(h), torch.arange(h), indexing="ij")
-        near = torch.exp(-0.3 * ((rows - 0.8 * h) ** 2 + (cols - h / 2) ** 2).float().sqrt())
-        m = obj * near + 1e-9
-        alpha = m / m.flatten(1).sum(1)[:, None, None]
+        near = torch.exp(-0.3 * ((rows - 0.8 * h) ** 2 + (cols - h / 2) ** 2).float().sqrt()).expand_as(obj)
+        if self.uses_map:
+            logits = self.mix(torch.stack([obj, near], 1))[:, 0] + self.prior(torch.ones(1, 1)).reshape(1, h, h)
+            alpha = torch.softmax(logits.flatten(1), 1).reshape(obj.shape)
+        else:
+            m = obj * near + 1e-9
+            alpha = m / m.flatten(1).sum(1)[:, None, None]
         peak = alpha.flatten(1).argmax(1).float()
         k = torch.arange(1, 11).float()
-        x_m = (peak[:, None] if self.uses_map else torch.zeros_like(peak)[:, None]) * 0.1 * k * self.w
+        x_m = (peak[:, None] if self.uses_map else torch.zeros_like(peak)[:, None]) * 0.1 * k
         return SimpleNamespace(attention=alpha, object_attention=None, waypoints=torch.stack([x_m, 0 * x_m], -1))
 
 
@@ -87,7 +99,7 @@ WORLD = load([]).world
 
 
 @pytest.mark.slow  # 40 scenes re-simulated twice
-def test_deletion_is_zero_for_a_plan_that_ignores_the_map_and_large_for_one_that_reads_its_peak():
+def test_a_driver_that_ignores_its_map_fails_and_one_that_reads_its_peak_passes():
     from ablate.interpret.faithful import deletion
 
     app = load([])
@@ -98,3 +110,12 @@ def test_deletion_is_zero_for_a_plan_that_ignores_the_map_and_large_for_one_that
     assert peak["test.faith_control_m"] == 0.0  # the peak stays where it was: the plan with it
     assert peak["test.faith_attended_m"] > 0.0 and peak["test.faithfulness_m"] > 0.0
     assert all(r["attended_mass"] > r["control_mass"] for r in rows)
+    # and the sanity check on the same test inputs: the map that knows no weight fails it, the learnt one passes
+    from ablate.data.cache import sample_record
+    from ablate.interpret.artifacts import forward
+
+    recs = [sample_record(s, app.world, app.raster)[0] for s in seeds[:16]]
+    x = np.stack([r["inputs"] for r in recs])
+    v = np.array([r["ego_past"][-1, 3] for r in recs], np.float32)
+    assert sanity(Planted(uses_map=False), lambda m: forward(m, x, v)["attention"])["test.sanity_pass"] == 0.0
+    assert sanity(Planted(uses_map=True), lambda m: forward(m, x, v)["attention"])["test.sanity_pass"] == 1.0
