@@ -60,8 +60,8 @@ def test_a_map_independent_of_the_weights_fails_and_a_trained_driver_s_depends_o
 class Planted(torch.nn.Module):
     """Two planted drivers. `uses_map=False`: its map is the current objects channel weighted by nearness to the
     ego, computed without any weight, and its plan is a constant: it ignores its map. `uses_map=True`: its map is a
-    learnt 1x1 mix of the objects channel and the nearness (set as trained), and its plan reads only where the map's
-    peak is."""
+    learnt 1x1 mix of the objects channel and the nearness plus a learnt prior per cell (set as trained), and its
+    plan reads only where the map's peak is."""
 
     def __init__(self, uses_map: bool) -> None:
         super().__init__()
