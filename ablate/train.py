@@ -199,7 +199,7 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
     if val_drive is not None:
         final.update(_safely(run, "val_closed_loop", "the validation closed loop", lambda: val_drive(model), at))
     if app.interpret.enabled and app.model.attention != "none":
-        final.update(_interpret(run, model.cpu(), app, ds["test"], out_dir / "interpret", maps, at))
+        final.update(_interpret(run, model.cpu(), app, ds["test"], out_dir / "interpret", maps, at, samples))
     if app.closed_loop.enabled:
         final.update(_closed_loop(run, model.cpu(), app, out_dir / "closed_loop", samples, at))
     if maps.get("attention") is not None:  # a few maps, for their stability across seeds (report.render.stability)
@@ -267,15 +267,16 @@ def _closed_loop(run, model, app, out: Path, samples: dict, at: int) -> dict[str
     return _safely(run, "closed_loop", "closed loop", work, at)
 
 
-def _interpret(run, model, app, test_ds, out: Path, maps: dict, at: int) -> dict[str, float]:
-    """The interpretability artifacts (ablate/interpret/) and their scores."""
+def _interpret(run, model, app, test_ds, out: Path, maps: dict, at: int, samples: dict) -> dict[str, float]:
+    """The interpretability artifacts (ablate/interpret/) and their scores; the deletions' per-scene values join
+    `samples`, for the claims' paired tests."""
     from ablate.data.cache import split_world
     from ablate.interpret import interpret
 
     def work() -> dict[str, float]:
         t0 = time.perf_counter()
         scores = interpret(model, split_world(app.world, app.data, "test"), app.raster, app.interpret, test_ds, out,
-                           Path(app.data.root) / "interpret", maps or None)
+                           Path(app.data.root) / "interpret", maps or None, samples)
         run.log_artifacts(out, "interpret")
         scores["time.interpret_s"] = time.perf_counter() - t0  # drawing, writing and logging included
         return scores

@@ -11,12 +11,14 @@ __all__ = ["InterpretConfig", "interpret"]
 
 
 def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | str,
-              cache: Path | str | None = None, maps: dict | None = None) -> dict[str, float]:
+              cache: Path | str | None = None, maps: dict | None = None, samples: dict | None = None) -> dict[str, float]:
     """Write every artifact under `out` for a model with attention; the counterfactual scores (test.cf_*) and the
     model-randomisation sanity check's and deletion's (test.sanity_*, test.faith*: ablate/interpret/faithful.py) are
     returned for logging. `cache`: a folder where the scenes (the same for
     every variant) are kept after the first variant simulated and rendered them. `maps`: the test split's
-    attention maps and waypoints where the evaluation kept them (`evaluate(maps=...)`), else computed here."""
+    attention maps and waypoints where the evaluation kept them (`evaluate(maps=...)`), else computed here.
+    `samples`, where given, receives the deletions' per-scene values (faith_gain_m, faith_scene, faith_kind), for
+    the claims' paired tests."""
     from ablate.interpret.artifacts import Painter, episodes, panel
     from ablate.interpret.counterfactual import counterfactuals
     from ablate.interpret.scenes import scenes
@@ -49,4 +51,13 @@ def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | s
         rows, faith = deletion(model, world, raster, [m["seed"] for m in meta][: cfg.deletions], model.grid.stride)
         write_json(out / "faithfulness.json", {"scenes": rows, "summary": faith})
         summary.update(faith)
+        if samples is not None and rows:
+            import numpy as np
+
+            from ablate.world import KINDS
+
+            kinds = {m["seed"]: m["kind"] for m in meta}
+            samples["faith_gain_m"] = np.array([r["attended_change_m"] - r["control_change_m"] for r in rows], np.float32)
+            samples["faith_scene"] = np.array([r["seed"] for r in rows], np.int64)
+            samples["faith_kind"] = np.array([KINDS.index(kinds[r["seed"]]) for r in rows], np.int64)
     return summary

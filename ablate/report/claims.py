@@ -143,24 +143,39 @@ def load_config(path: Path) -> ClaimsConfig:
     from ablate.config import container
 
     raw = container(OmegaConf.load(path))
+    if "extends" in raw:  # another file's settings, sesoi and claims, this file's added (a later study's claims)
+        base = container(OmegaConf.load(Path(path).parent / raw.pop("extends")))
+        raw = {**base, **{k: v for k, v in raw.items() if k not in ("sesoi", "claims")},
+               "sesoi": {**(base.get("sesoi") or {}), **(raw.get("sesoi") or {})},
+               "claims": list(base["claims"]) + list(raw.get("claims") or [])}
     sesoi = {k: Sesoi(float(v["value"]), str(v["reason"])) for k, v in (raw.get("sesoi") or {}).items()}
     return ClaimsConfig(raw.get("alpha", 0.05), raw.get("min_seeds", 3), [Claim(**c) for c in raw["claims"]], sesoi,
                         raw.get("spending", "obf"))
 
 
+# metrics with scenes of their own, not one value per test sample: prefix -> (their scene ids, their kinds)
+OWN_SCENES = {"closed_loop_": ("closed_loop_scene", "closed_loop_kind"),  # one per driven scene
+              "faith_": ("faith_scene", "faith_kind")}  # one per scene of deletion by re-simulation
+
+
+def own_scenes(metric: str) -> tuple[str, str] | None:
+    return next((keys for prefix, keys in OWN_SCENES.items() if metric.startswith(prefix)), None)
+
+
 def _mask(samples: dict[str, np.ndarray], where: str | None, kinds: tuple[str, ...], metric: str) -> np.ndarray:
-    """Which of a metric's values count. A closed-loop metric (closed_loop_*) has one value per driven scene,
-    not per test sample: only a scenario kind selects among those (closed_loop_kind)."""
+    """Which of a metric's values count. A metric with scenes of its own (OWN_SCENES: the closed loop's, the
+    deletions') has one value per such scene, not per test sample: only a scenario kind selects among those."""
     n = len(samples[metric])
     if where is None:
         return np.ones(n, bool)
-    driven = metric.startswith("closed_loop_")
+    own = own_scenes(metric)
+    driven = own is not None
     if where in kinds:
-        kind = samples["closed_loop_kind" if driven else "kind"].astype(int)
+        kind = samples[own[1] if own is not None else "kind"].astype(int)
         return kind == kinds.index(where)
     if where in ("nonroad", "decision", "rest") and driven:
         raise ValueError(f"claims: `where: {where}` selects open-loop test samples; {metric} has one value per "
-                         f"driven scene: use a scenario kind ({', '.join(kinds)}) or no `where`")
+                         f"scene of its own: use a scenario kind ({', '.join(kinds)}) or no `where`")
     if where in ("nonroad", "decision"):
         return samples[where].astype(bool)
     if where == "rest":
@@ -184,14 +199,15 @@ def paired_effects(runs: dict[str, dict[int, dict[str, np.ndarray]]], c: Claim,
                    kinds: tuple[str, ...]) -> tuple[list[int], list[float], int]:
     """Per seed shared by a and b: the mean over paired test scenes (matched on their scene seed) of a - b.
     -> (the seeds that gave an effect, their effects, the fewest paired scenes)."""
-    driven = c.metric.startswith("closed_loop_")
-    key = "closed_loop_scene" if driven else "scene"
+    own = own_scenes(c.metric)
+    driven = own is not None
+    key = own[0] if own is not None else "scene"
     out, effects, scenes = [], [], []
     for s in sorted(set(runs.get(c.a, {})) & set(runs.get(c.b, {}))):
         xa, xb = runs[c.a][s], runs[c.b][s]
         lacking = [v for v, x in ((c.a, xa), (c.b, xb)) if c.metric not in x]
         if lacking and driven:
-            continue  # that run did not drive (closed_loop.enabled=false)
+            continue  # that run did not drive (closed_loop.enabled=false) or delete (interpret.deletions=0)
         if lacking:
             raise ValueError(f"claims: {c.claim!r}: metric {c.metric!r} is not among the per-sample test metrics of "
                              f"{lacking[0]} seed {s} ({', '.join(sorted(k for k in xa if not k.startswith('closed_loop_')))})"

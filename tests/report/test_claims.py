@@ -23,7 +23,7 @@ from ablate.world import KINDS
 
 N = 200  # test scenes
 SCENES = np.arange(2_000_000, 2_000_000 + N)
-SESOI = {"ade": Sesoi(0.02, "test"), "closed_loop_score": Sesoi(0.05, "test")}
+SESOI = {"ade": Sesoi(0.02, "test"), "closed_loop_score": Sesoi(0.05, "test"), "faith_gain_m": Sesoi(0.05, "test")}
 
 
 def runs(effect: float, seeds=(0, 1, 2), noise: float = 0.1, seed_noise: float = 0.0, rng_seed: int = 0):
@@ -123,8 +123,9 @@ def test_paired_effects_names_the_right_seeds_and_refuses_an_unknown_metric():
         paired_effects(data, Claim("x", "adee", "B", "A", "greater"), KINDS)
 
 
-def test_the_shipped_claims_load_in_two_families_with_sesois_and_name_real_variants():
-    cfg = load_config(CLAIMS)
+@pytest.mark.parametrize("path", sorted(CLAIMS.parent.glob("*.yaml")), ids=lambda p: p.name)
+def test_the_shipped_claims_load_in_two_families_with_sesois_and_name_real_variants(path):
+    cfg = load_config(path)
     assert len(cfg.claims) >= 15 and cfg.min_seeds >= 3
     assert {c.a for c in cfg.claims} | {c.b for c in cfg.claims} <= set("ABCDEF")
     fam = cfg.families()
@@ -134,8 +135,17 @@ def test_the_shipped_claims_load_in_two_families_with_sesois_and_name_real_varia
     # every metric a shipped claim names is one the evaluation keeps (a misspelt one would raise in paired_effects)
     from ablate.drive.rules import METRICS
 
-    known = {"ade", "fde", "collision_m2", "entropy_norm", "cause_lift", "cause_hit"} | {f"closed_loop_{m}" for m in METRICS}
+    known = {"ade", "fde", "collision_m2", "entropy_norm", "cause_lift", "cause_hit", "cause_lift_over_baseline",
+             "faith_gain_m"} | {f"closed_loop_{m}" for m in METRICS}
     assert {c.metric for c in cfg.claims} <= known
+
+
+def test_a_later_study_s_claims_extend_the_paper_s_without_changing_them():
+    paper, more = load_config(CLAIMS), load_config(CLAIMS.parent / "attention.yaml")
+    assert more.claims[: len(paper.claims)] == paper.claims and len(more.claims) > len(paper.claims)
+    assert {k: v for k, v in more.sesoi.items() if k in paper.sesoi} == paper.sesoi
+    assert (more.alpha, more.min_seeds, more.spending) == (paper.alpha, paper.min_seeds, paper.spending)
+    assert all(c.family == "secondary" for c in more.claims[len(paper.claims):])
 
 
 def test_a_config_that_cannot_be_decided_is_refused():
@@ -198,8 +208,23 @@ def test_a_closed_loop_claim_per_kind_pairs_the_driven_scenes_of_that_kind():
     r = claim(KINDS[1])
     assert r.verdict == "holds" and r.scenes == len(range(1, n, 3)) and math.isclose(r.effect, 0.3, abs_tol=0.02)
     assert claim(KINDS[0]).verdict != "holds"
-    with pytest.raises(ValueError, match="one value per driven scene"):
+    with pytest.raises(ValueError, match="one value per scene of its own"):
         claim("nonroad")
+
+
+def test_a_faithfulness_claim_pairs_the_deletion_scenes_and_skips_runs_that_deleted_nothing():
+    """Deletion by re-simulation gives one value per scene it could delete in (faith_scene), fewer than the test
+    samples and other scenes for each run: they pair on those, and a run without them does not count."""
+    data, n = runs(0.0), 12
+    rng = np.random.default_rng(2)
+    for s in data["A"]:
+        for v in ("A", "B"):
+            order = rng.permutation(n)  # each run lists its deletion scenes in its own order
+            gain = np.where(np.arange(n) % 2 == 0, 0.5, 0.3) + (0.2 if v == "B" else 0.0) + rng.normal(0, 0.01, n)
+            data[v][s] |= {"faith_gain_m": gain[order], "faith_scene": SCENES[:n][order], "faith_kind": (np.arange(n) % 3)[order]}
+    del data["A"][min(data["A"])]["faith_gain_m"]  # a run that deleted nothing (interpret.deletions=0)
+    r = evaluate_claims(data, config(metric="faith_gain_m"), KINDS)[0]
+    assert math.isclose(r.effect, 0.2, abs_tol=0.02) and r.scenes == n and len(r.seeds) == len(data["A"]) - 1
 
 
 def simulate(effect: float, studies: int, sd: float = 1.0, max_seeds: int = 12, per_round: int = 3,

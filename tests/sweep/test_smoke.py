@@ -41,6 +41,7 @@ def test_the_smoke_sweep_trains_all_six_variants(smoke):
         assert set(x["closed_loop_kind"]) <= set(range(len(KINDS))) and len(x["ade"]) > 8
         if r.data.tags["ablate.variant"] != "A":  # a few maps kept, for their stability across seeds
             assert x["attention_map"].dtype == np.float16 and len(x["attention_map"]) == min(64, len(x["ade"]))
+            assert len(x.get("faith_gain_m", [])) == len(x.get("faith_scene", [])) == len(x.get("faith_kind", []))
         m = r.data.metrics  # the validation scenes driven too (what a recipe is chosen on), and the IDM reference
         assert "ablate.val_closed_loop_error" not in r.data.tags and m["val.closed_loop.scenes"] == 4
         assert 0 <= m["val.closed_loop.score"] <= 1 and "closed_loop_ref.idm.score" in m
