@@ -22,5 +22,7 @@ hydra:
 closed_loop:  # every run drives 40 test scenes for 8 s after training, 10 of them again without their cause
   enabled: true
   val_scenes: 20   # and 20 validation scenes (val.closed_loop.*)
+  suites: [nudge, recover, slow_car, stop_sign, red_light]   # and ChauffeurNet's stress tests, 10 scenes each
+  suite_scenes: 10
   scenes: 40
   counterfactuals: 10
