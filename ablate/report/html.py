@@ -241,6 +241,7 @@ def write_html(store, rep: Report, parent_id: str, out: Path) -> Path:
             markdown_html(diagnostics(rep)) if rep.diagnostics else "<p class='note'>no diagnostics.</p>",
             "<h2>Per scenario kind: ADE / CV, and attention on the true cause (lift (hit rate))</h2>",
             markdown_html(by_kind(rep)) if rep.kinds else "<p class='note'>no per-kind metrics.</p>",
+            markdown_html(rep.stability) if rep.stability else "",
             "<h2>Closed loop: each configuration drives the test scenes, the world reacts</h2>",
             markdown_html(closed_loop(rep)) if rep.closed else "<p class='note'>no closed-loop drives (closed_loop.enabled).</p>",
             "<h3>The worst drives (lowest score first)</h3>",
