@@ -89,7 +89,12 @@ def write_round(folder: Path, arrays: dict[str, np.ndarray], metas: list[dict], 
             f.write(json.dumps({**m, **provenance}) + "\n")
     (tmp / "manifest.json").write_text(json.dumps({"n": len(metas), "files": sorted(p.name for p in tmp.iterdir()),
                                                    **provenance}, indent=1))
-    os.replace(tmp, folder)
+    try:
+        os.replace(tmp, folder)
+    except OSError:  # another process (a rank of the same run) wrote the same round first: theirs stands
+        shutil.rmtree(tmp, ignore_errors=True)
+        if not (folder / "manifest.json").exists():
+            raise
     return folder
 
 

@@ -83,3 +83,10 @@ def _tiny_model():
     app = load(["variant=A", "model/feature_net=debug", "raster=smoke"])
     torch.manual_seed(0)
     return build_model(app.model, app.raster, app.world).train()
+
+
+def test_a_round_written_twice_keeps_the_first_and_loses_nothing(tmp_path):
+    """Two ranks of one run collect the same round: the second write finds it there and leaves it whole."""
+    first = write_round(tmp_path / "round-0", {"seed": np.arange(3)}, [{"seed": i} for i in range(3)], {"round": 0})
+    again = write_round(tmp_path / "round-0", {"seed": np.arange(5)}, [{"seed": i} for i in range(5)], {"round": 0})
+    assert first == again and len(DrivingDataset(first)) == 3 and not list(tmp_path.glob("*.tmp-*"))
