@@ -36,9 +36,13 @@ def test_make_ui_prints_its_address_only_once_the_server_answers(tmp_path):
         assert address == f"http://127.0.0.1:{port}/", "no address printed"
         with urllib.request.urlopen(address, timeout=5) as r:  # at once: no retry, no "connection refused"
             assert r.status == 200
-    finally:
+    finally:  # Ctrl-C, as a user stops it; a server slow to shut down on busy cores is then killed, not waited on
         os.killpg(proc.pid, signal.SIGINT)
-        proc.wait(30)
+        try:
+            proc.wait(30)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(30)
 
 
 def test_make_ui_without_a_store_says_what_to_run(tmp_path):
