@@ -9,11 +9,11 @@ import numpy as np
 import torch
 
 from ablate import losses, metrics
+from ablate.data.config import SAMPLE_KINDS as KINDS  # the world's kinds, then a log's (`real`)
 from ablate.models import decode
 from ablate.models.driver import Driver, DriverOutput
 from ablate.raster.channels import CHANNELS, target_names
 from ablate.recipe import LossWeights
-from ablate.world import KINDS
 from ablate.world.scenarios import EGO_LENGTH_M, EGO_WIDTH_M
 
 ROUTE = CHANNELS.index("route")

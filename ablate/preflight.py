@@ -65,12 +65,23 @@ def _space(apps) -> None:
     built, or in every job at once)."""
     from pathlib import Path
 
-    from ablate.data.cache import SPLITS, cache_bytes, cache_key, check, check_space, split_world
+    from ablate.data.cache import cache_bytes, cache_key, check, check_space, split_world
+    from ablate.data.config import SPLITS
 
     need: dict[Path, list[int]] = {}
     seen: set[Path] = set()
     for app in apps:
         root = (Path(app.data.root) / "data").absolute()
+        if app.data.source == "womd":  # its size is known once converted: the shards must be there
+            from ablate.womd.reader import shards
+            from ablate.womd.tfrecord import WomdError
+
+            try:
+                for s in SPLITS:
+                    shards(app.data.womd.shards_of(s))
+            except WomdError as err:
+                raise ConfigError(str(err)) from None
+            continue
         for s in SPLITS:
             world, split = split_world(app.world, app.data, s), getattr(app.data, s)
             key = cache_key(world, app.raster, split)

@@ -74,7 +74,8 @@ def _run_job(cfg: DictConfig, started: float) -> dict[str, float] | None:
     label, short = run_label(list(hc.overrides.task), varying)  # "B · attention=atrous": a row, a claim's side
     tags = {"ablate.variant": choices.get("variant", "custom"), "ablate.label": label, "ablate.seed": str(app.seed),
             "ablate.config_hash": chash, "ablate.config_key": config_key(resolved),
-            "ablate.git_commit": COMMIT, "ablate.code_digest": CODE, **{f"ablate.choice.{k}": v for k, v in choices.items()}}
+            "ablate.git_commit": COMMIT, "ablate.code_digest": CODE, "ablate.data_source": app.data.source,
+            **{f"ablate.choice.{k}": v for k, v in choices.items()}}
     name = f"{short}-seed{app.seed}"
     run_file = out_dir / "mlflow_run_id"  # a requeued or restarted job finds its run here and resumes it
     plan: Plan = Train()
@@ -177,16 +178,20 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
                      "in_process": ablate.sweep.launchers.JOBS_IN_PROCESS[0]}.items():
             run.set_tag(f"ablate.job.{k}", str(v))
     if run is not None:
-        spans = {s: getattr(app.data, s) for s in paths}
-        run.log_datasets({s: (p, f"world seeds {spans[s].seed_start}..{spans[s].seed_start + spans[s].n - 1} "
-                                 f"({spans[s].n} samples)") for s, p in paths.items()})
+        run.log_datasets({s: (p, _describe(app.data, s, len(ds[s]))) for s, p in paths.items()})
         # the job's fixed cost up to training: planning, the run and its params, the data, the model (a worker's
         # imports come before the job and are not in it; ablate.job.in_process says which of its worker's jobs it is)
         run.log_metrics({"time/setup_s": time.perf_counter() - started}, 0)
     ckpt = out_dir / "model.pt"
     samples: dict = {}  # the test split's per-sample metrics, filled by fit
     maps: dict = {}  # and its attention maps and waypoints, for the interpretability pass
-    val_drive = _val_drive(app) if run is not None and app.closed_loop.val_scenes else None
+    logs = not app.data.causes_known  # a log's scenes: no world to drive them in or to re-simulate (docs/womd.md)
+    if logs and (app.closed_loop.enabled or app.closed_loop.val_scenes):
+        log.warning("closed loop: n/a on data.source=%s (log replay is not built yet); the run is scored open loop",
+                    app.data.source)
+        if run is not None:
+            run.set_tag("ablate.closed_loop", f"n/a: data.source={app.data.source}")
+    val_drive = _val_drive(app) if run is not None and app.closed_loop.val_scenes and not logs else None
     final = fit(model, ds["train"], ds["val"], ds["test"], replace(app.trainer, seed=app.seed), app.optim, app.loss,
                 run if run is not None else MemoryTracker(), app.world.dt_s, ckpt if run is not None else None,
                 out_dir / "snapshot.pt", samples, maps, bar=not multirun and sys.stderr.isatty(),
@@ -200,7 +205,7 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
         final.update(_safely(run, "val_closed_loop", "the validation closed loop", lambda: val_drive(model), at))
     if app.interpret.enabled and app.model.attention != "none":
         final.update(_interpret(run, model.cpu(), app, ds["test"], out_dir / "interpret", maps, at, samples))
-    if app.closed_loop.enabled:
+    if app.closed_loop.enabled and not logs:
         final.update(_closed_loop(run, model.cpu(), app, out_dir / "closed_loop", samples, at))
     if maps.get("attention") is not None:  # a few maps, for their stability across seeds (report.render.stability)
         import numpy as np
@@ -209,6 +214,14 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
     write_samples(out_dir / SAMPLES_FILE, samples)
     run.log_artifact(out_dir / SAMPLES_FILE, "samples")  # per-sample test metrics: the claims pair them by scene
     return final
+
+
+def _describe(data, split: str, n: int) -> str:
+    """A split as the run's dataset input says it: its world seeds, or its WOMD shards."""
+    sp = getattr(data, split)
+    if data.source == "womd":
+        return f"WOMD scenarios from {data.womd.shards_of(split)} ({n} samples)"
+    return f"world seeds {sp.seed_start}..{sp.seed_start + sp.n - 1} ({n} samples)"
 
 
 def _recovery(app, run):
@@ -276,7 +289,7 @@ def _interpret(run, model, app, test_ds, out: Path, maps: dict, at: int, samples
     def work() -> dict[str, float]:
         t0 = time.perf_counter()
         scores = interpret(model, split_world(app.world, app.data, "test"), app.raster, app.interpret, test_ds, out,
-                           Path(app.data.root) / "interpret", maps or None, samples)
+                           Path(app.data.root) / "interpret", maps or None, samples, world_scenes=app.data.causes_known)
         run.log_artifacts(out, "interpret")
         scores["time.interpret_s"] = time.perf_counter() - t0  # drawing, writing and logging included
         return scores

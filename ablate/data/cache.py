@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import errno
 import hashlib
+import io
 import json
 import logging
 import multiprocessing as mp
@@ -24,6 +25,7 @@ import os
 import shutil
 import time
 import uuid
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
@@ -31,11 +33,11 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ablate.data.config import SPLITS, DataConfig, SplitConfig
+from ablate.data.config import SAMPLE_KINDS, DataConfig, SplitConfig
 from ablate.fs import FULL, ensure_writable, locked
 from ablate.raster import RasterConfig, Renderer, channel_names, target_names
 from ablate.raster.render import to_ego_frame
-from ablate.world import CAUSE_KINDS, KINDS, WorldConfig, generate
+from ablate.world import CAUSE_KINDS, WorldConfig, generate
 
 DATA_VERSION = 1  # bump when the cache's layout changes
 
@@ -98,7 +100,7 @@ def scene_record(scene, raster: RasterConfig) -> tuple[dict[str, np.ndarray | in
     for c in causes:
         kinds[CAUSE_KINDS.index(c.kind)] = 1
     arrays: dict[str, np.ndarray | int] = {"inputs": r.inputs, "targets": r.targets, "ego_past": r.ego_past, "ego_future": r.ego_future,
-              "objects_future": objects, "objects_valid": valid, "kind": KINDS.index(scene.kind),
+              "objects_future": objects, "objects_valid": valid, "kind": SAMPLE_KINDS.index(scene.kind),
               "cause_kinds": kinds, "seed": seed}
     meta = {"seed": seed, "kind": scene.kind, "mode": scene.mode,
             "causes": [{"kind": c.kind, "object_id": c.object_id,
@@ -209,14 +211,26 @@ def build(world: WorldConfig, raster: RasterConfig, split: SplitConfig, root: Pa
           workers: int = 0, progress: bool = True) -> Path:
     """The cache folder of `split`, built (in parallel over `workers` processes, 0 = every core) if needed."""
     raster.check_horizon(world.speed_limit_mps[1], world.horizon_s)
+
+    def write(tmp: Path) -> dict:
+        _write(tmp, world, raster, split, workers, progress, name)
+        return {"n": split.n, "seed_start": split.seed_start, "world": dataclasses.asdict(world),
+                "raster": dataclasses.asdict(raster)}
+
+    return cached(root, name, cache_key(world, raster, split), write)
+
+
+def cached(root: Path | str, name: str, key: str, write: Callable[[Path], dict]) -> Path:
+    """The cache folder `<root>/<name>-<key>`: as it is where it is complete and intact, else built by `write` (which
+    fills the temporary folder it is given and returns the manifest's description of it, `n` included) under the
+    root's lock, in a temporary folder renamed into place only once complete."""
     root = Path(root).absolute()
-    key = cache_key(world, raster, split)
     final = root / f"{name}-{key}"
     if final.exists() and check(final, key) is None:
         return final
     _writable(root)
     with locked(root):  # parallel jobs wanting a cache: one builds, the others wait and then hit
-        return _build_locked(world, raster, split, root, name, key, final, workers, progress)
+        return _build_locked(root, name, key, final, write)
 
 
 def _writable(root: Path) -> None:
@@ -226,8 +240,7 @@ def _writable(root: Path) -> None:
         raise OSError(f"cannot write the dataset cache under {root} ({err.strerror}); set data.root to a writable folder") from None
 
 
-def _build_locked(world: WorldConfig, raster: RasterConfig, split: SplitConfig, root: Path, name: str, key: str,
-                  final: Path, workers: int, progress: bool) -> Path:
+def _build_locked(root: Path, name: str, key: str, final: Path, write: Callable[[Path], dict]) -> Path:
     why = check(final, key) if final.exists() else "missing"
     if why is None:
         return final
@@ -238,8 +251,8 @@ def _build_locked(world: WorldConfig, raster: RasterConfig, split: SplitConfig, 
     tmp = root / f".{name}-{key}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     t0 = time.perf_counter()
     try:
-        _write(tmp, world, raster, split, workers, progress, name)
-        _finish(tmp, key, split, world, raster, time.perf_counter() - t0)
+        info = write(tmp)
+        _finish(tmp, key, info, time.perf_counter() - t0)
         try:
             os.rename(tmp, final)
         except OSError:  # another process finished the same cache first
@@ -284,9 +297,28 @@ def _write(tmp: Path, world: WorldConfig, raster: RasterConfig, split: SplitConf
     else:
         metas = _in_pool(chunks, workers, bar)
     bar.close()
+    write_meta(tmp, metas)
+
+
+def write_meta(tmp: Path, metas: list[dict]) -> None:
     with open(tmp / "meta.jsonl", "w") as f:
         for m in metas:
             f.write(json.dumps(m) + "\n")
+
+
+def npy_header(shape: tuple[int, ...], dtype: str, length: int = 0) -> bytes:
+    """numpy's .npy (version 1.0) header for an array of `shape`, padded with spaces to `length` bytes where given (a
+    header written before the number of rows is known, and rewritten in place once it is)."""
+    f = io.BytesIO()
+    np.lib.format.write_array_header_1_0(f, {"descr": np.dtype(dtype).str, "fortran_order": False, "shape": tuple(shape)})
+    out = f.getvalue()
+    if not length:
+        return out
+    text = out[10:].rstrip(b" \n")
+    if 10 + len(text) + 1 > length:
+        raise ValueError(f"a .npy header for shape {shape} needs {10 + len(text) + 1} bytes, more than the {length} reserved")
+    body = text + b" " * (length - 10 - len(text) - 1) + b"\n"
+    return out[:8] + len(body).to_bytes(2, "little") + body
 
 
 def _reserve(fd: int, size: int) -> None:
@@ -320,11 +352,11 @@ def _in_pool(chunks: list[tuple], workers: int, bar) -> list[dict]:
     return metas
 
 
-def _finish(tmp: Path, key: str, split: SplitConfig, world: WorldConfig, raster: RasterConfig, seconds: float) -> None:
+def _finish(tmp: Path, key: str, info: dict, seconds: float) -> None:
     files = {p.name: {"sha256": _sha256(p), "stat": _stat(p)} for p in sorted(tmp.iterdir())}
-    manifest = {"version": DATA_VERSION, "code": CODE_DIGEST, "key": key, "n": split.n, "seed_start": split.seed_start,
-                "build_seconds": round(seconds, 2), "world": dataclasses.asdict(world),
-                "raster": dataclasses.asdict(raster), "files": files}
+    manifest = {"version": DATA_VERSION, "code": CODE_DIGEST, "key": key, "n": info["n"], "seed_start": info.get("seed_start"),
+                "build_seconds": round(seconds, 2), **{k: v for k, v in info.items() if k not in ("n", "seed_start")},
+                "files": files}
     (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1))
 
 
@@ -332,10 +364,3 @@ def split_world(world: WorldConfig, data: DataConfig, split: str) -> WorldConfig
     """The world a split is drawn from: perturbed starts only in training (ChauffeurNet), as data.perturb_train says."""
     prob = data.perturb_train if split == "train" else 0.0
     return dataclasses.replace(world, perturb=dataclasses.replace(world.perturb, prob=prob))
-
-
-def build_all(world: WorldConfig, raster: RasterConfig, data: DataConfig, splits=SPLITS, progress: bool = True,
-              workers: int | None = None) -> dict[str, Path]:
-    w = data.workers if workers is None else workers
-    return {s: build(split_world(world, data, s), raster, getattr(data, s), Path(data.root) / "data", s, w, progress)
-            for s in splits}

@@ -3,18 +3,21 @@
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 import time
-from pathlib import Path
 
-from ablate.data.cache import SPLITS, build, cache_key, check, split_world
+from ablate.data.cache import check
+from ablate.data.config import SPLITS
+from ablate.data.sources import build_split, split_folder
 
 USAGE = """examples:
   ablate-data build                          # the smoke splits (conf/data/smoke.yaml)
   ablate-data build data=default raster=paper
   ablate-data show --split val --n 6 --out runs/preview/val.png
-  ablate-data verify                         # checksum every file of every split"""
+  ablate-data verify                         # checksum every file of every split
+  ablate-data build data=womd data.womd.path=<a WOMD shard, a folder of them or a glob>"""
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -33,32 +36,32 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     args = _parser().parse_args(argv)
     from ablate.config import ConfigError, load
+    from ablate.womd.tfrecord import WomdError
 
     try:
         cfg = load(args.overrides)
         if args.split is not None and args.split not in SPLITS:
             raise ConfigError(f"unknown split {args.split!r}; valid: {', '.join(SPLITS)}")
         splits = [args.split] if args.split else (list(SPLITS) if args.command != "show" else ["train"])
-        root = Path(cfg.data.root) / "data"
         for name in splits:
-            split, world = getattr(cfg.data, name), split_world(cfg.world, cfg.data, name)
             if args.command == "verify":
-                folder = root / f"{name}-{cache_key(world, cfg.raster, split)}"
+                folder = split_folder(cfg.world, cfg.raster, cfg.data, name)
                 why = check(folder, folder.name.split("-", 1)[1], full=True) if folder.exists() else "not built"
                 print(f"{name}: {folder} {'ok' if why is None else why}")
                 if why is not None:
                     return 1
                 continue
             t0 = time.perf_counter()
-            folder = build(world, cfg.raster, split, root, name, cfg.data.workers, progress=not args.quiet)
-            print(f"{name}: {split.n} samples in {folder} ({time.perf_counter() - t0:.2f} s)")
+            folder = build_split(cfg.world, cfg.raster, cfg.data, name, progress=not args.quiet)
+            manifest = json.loads((folder / "manifest.json").read_text())
+            print(f"{name}: {manifest['n']} samples in {folder} ({time.perf_counter() - t0:.2f} s)")
             if args.command == "show":
                 from ablate.data.dataset import DrivingDataset
                 from ablate.data.preview import write_preview
 
                 out = write_preview(DrivingDataset(folder), args.out, args.n)
                 print(f"preview: {out}")
-    except (ConfigError, OSError) as err:
+    except (ConfigError, OSError, WomdError) as err:
         print(f"ablate-data: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -6,7 +6,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import ClassVar
 
+from ablate.world.config import KINDS
+
 SPLITS = ("train", "val", "test")
+LOG_KIND = "real"  # a logged scene's kind: a WOMD Scenario carries no scene type
+SAMPLE_KINDS = (*KINDS, LOG_KIND)  # a cache's `kind` indexes this: the world's kinds keep their indices
+SOURCES = ("world", "womd")  # the procedural world (ablate/world/), the Waymo Open Motion Dataset (ablate/womd/)
 
 
 @dataclass
@@ -41,8 +46,32 @@ class RecoveryConfig:
 
 
 @dataclass
+class WomdConfig:
+    """Where a split's WOMD scenarios come from (`data=womd`, docs/womd.md): its own shards (`train`, `val`, `test`:
+    a file, a folder or a glob), or else the shards of `path`, split by a hash of each `scenario_id` (`val_share`
+    and `test_share` of them to validation and test, the rest to training). A split takes the first `data.<split>.n`
+    scenarios that convert, in the shards' order."""
+    RANGES: ClassVar[dict[str, str]] = {"val_share": "[0, 1)", "test_share": "[0, 1)"}
+    path: str = ""
+    train: str = ""
+    val: str = ""
+    test: str = ""
+    val_share: float = 0.1
+    test_share: float = 0.1
+
+    def shards_of(self, split: str) -> str:
+        """The shards `split` reads: its own where given, else `path`'s."""
+        return getattr(self, split) or self.path
+
+    def by_hash(self, split: str) -> bool:
+        """Whether `split` takes only its share of `path`'s scenarios (it has no shards of its own)."""
+        return not getattr(self, split)
+
+
+@dataclass
 class DataConfig:
     RANGES: ClassVar[dict[str, str]] = {"workers": ">= 0", "past_dropout": "[0, 1]", "perturb_train": "[0, 1]"}
+    source: str = "world"  # or womd: logged scenes from the Waymo Open Motion Dataset (data=womd, docs/womd.md)
     root: str = "runs/cache"
     workers: int = 0  # 0: every core
     past_dropout: float = 0.0  # ChauffeurNet drops the past-poses channel of a training sample with this probability
@@ -51,10 +80,31 @@ class DataConfig:
     val: SplitConfig = field(default_factory=lambda: SplitConfig(1_000_000, 64))
     test: SplitConfig = field(default_factory=lambda: SplitConfig(2_000_000, 64))
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
+    womd: WomdConfig = field(default_factory=WomdConfig)
+
+    @property
+    def causes_known(self) -> bool:
+        """Whether the samples carry their true causes: the world's do; a log's never do (docs/womd.md)."""
+        return self.source == "world"
 
     def __post_init__(self) -> None:
         if isinstance(self.recovery, dict):
             self.recovery = RecoveryConfig(**self.recovery)
+        if isinstance(self.womd, dict):
+            self.womd = WomdConfig(**self.womd)
+        if self.source not in SOURCES:
+            raise ValueError(f"data.source must be one of {', '.join(SOURCES)}, got {self.source!r}")
+        if self.source == "womd":
+            missing = [s for s in SPLITS if not self.womd.shards_of(s)]
+            if missing:
+                raise ValueError(f"data=womd needs its shards: set data.womd.path=<a TFRecord shard, a folder of them or "
+                                 f"a glob> (or data.womd.{missing[0]}=... for that split)")
+            if self.womd.val_share + self.womd.test_share >= 1.0:
+                raise ValueError(f"data.womd.val_share + test_share must stay below 1 (training keeps the rest), got "
+                                 f"{self.womd.val_share} + {self.womd.test_share}")
+            if self.recovery.rounds:
+                raise ValueError("data.recovery (DAgger) needs the world's expert to label the states a policy visits; "
+                                 "a log has none: set data.recovery.rounds=0 with data=womd")
         for name in SPLITS:
             sp = getattr(self, name)
             if isinstance(sp, dict):

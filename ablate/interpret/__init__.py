@@ -11,14 +11,17 @@ __all__ = ["InterpretConfig", "interpret"]
 
 
 def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | str,
-              cache: Path | str | None = None, maps: dict | None = None, samples: dict | None = None) -> dict[str, float]:
+              cache: Path | str | None = None, maps: dict | None = None, samples: dict | None = None,
+              world_scenes: bool = True) -> dict[str, float]:
     """Write every artifact under `out` for a model with attention; the counterfactual scores (test.cf_*) and the
     model-randomisation sanity check's and deletion's (test.sanity_*, test.faith*: ablate/interpret/faithful.py) are
     returned for logging. `cache`: a folder where the scenes (the same for
     every variant) are kept after the first variant simulated and rendered them. `maps`: the test split's
     attention maps and waypoints where the evaluation kept them (`evaluate(maps=...)`), else computed here.
     `samples`, where given, receives the deletions' per-scene values (faith_gain_m, faith_scene, faith_kind), for
-    the claims' paired tests."""
+    the claims' paired tests. `world_scenes` False (a log's test split, whose scenes no world can replay or change):
+    the panel, the episodes, the counterfactual pairs and the deletions are left out (their scores n/a); the
+    distributions, the failure cases and the sanity check stay."""
     from ablate.interpret.artifacts import Painter, episodes, panel
     from ablate.interpret.counterfactual import counterfactuals
     from ablate.interpret.scenes import scenes
@@ -30,13 +33,16 @@ def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | s
     out.mkdir(parents=True, exist_ok=True)
     paint = Painter(raster, model.grid.stride, cfg.tile_px)
     meta = test_ds.meta()
-    groups = scenes(world, raster, cfg, meta, None if cache is None else Path(cache))
-    panel(model, groups["panel"], len(world.kinds), paint, out)
-    episodes(model, [groups[f"drive{e}"] for e in range(cfg.episodes)], cfg.strip_every, world.dt_s, paint, out)
+    summary: dict[str, float] = {}
+    if world_scenes:
+        groups = scenes(world, raster, cfg, meta, None if cache is None else Path(cache))
+        panel(model, groups["panel"], len(world.kinds), paint, out)
+        episodes(model, [groups[f"drive{e}"] for e in range(cfg.episodes)], cfg.strip_every, world.dt_s, paint, out)
     res = scan(model, test_ds, model.grid.stride, maps)
     histogram(res, out, f"attention weights over {len(meta)} test scenes")
     failures(res, test_ds, meta, cfg.failures, paint, out)
-    _, summary = counterfactuals(model, groups["pairs"], cfg.pairs_shown, paint, out)
+    if world_scenes:
+        _, summary = counterfactuals(model, groups["pairs"], cfg.pairs_shown, paint, out)
     if cfg.sanity_samples:
         from ablate.interpret.artifacts import forward
         from ablate.interpret.faithful import sanity
@@ -44,7 +50,7 @@ def interpret(model, world, raster, cfg: InterpretConfig, test_ds, out: Path | s
         n = min(cfg.sanity_samples, len(test_ds))
         inputs, speeds = test_ds.arrays["inputs"][:n], test_ds.arrays["ego_past"][:n, -1, 3]
         summary.update(sanity(model, lambda m: forward(m, inputs, speeds)["attention"]))
-    if cfg.deletions:
+    if cfg.deletions and world_scenes:
         from ablate.interpret.artifacts import write_json
         from ablate.interpret.faithful import deletion
 

@@ -163,6 +163,7 @@ def export(store, parents: list[str]) -> Bundle:
                  "seed": None if rec["seed"] is None else int(rec["seed"]), "run_id": rec["source_id"],
                  "source_id": rec["source_id"], "config_hash": chash, "config_key": key,
                  "commit": tags.get("ablate.git_commit", "unknown"), "code": tracking.run_code(tags) or "unknown",
+                 "data_source": tags.get("ablate.data_source", "world"),
                  "choices": {k.removeprefix("ablate.choice."): v for k, v in tags.items() if k.startswith("ablate.choice.")},
                  "start_ms": src["start_ms"], "end_ms": src["end_ms"], "threads": src["threads"]}
             if r["status"] == "FINISHED":

@@ -308,21 +308,30 @@ def seeds_needed(c: Claim, per_seed: list[float], sesoi: float | None, level: fl
 
 def evaluate_claims(runs: dict[str, dict[int, dict[str, np.ndarray]]], cfg: ClaimsConfig, kinds: tuple[str, ...],
                     looks: list[dict[str, list[int]]] | None = None, max_seeds: int | None = None,
-                    cpu_min: dict[str, float] | None = None, needs: bool = True) -> list[Result]:
+                    cpu_min: dict[str, float] | None = None, needs: bool = True,
+                    logs: set[str] | frozenset[str] = frozenset()) -> list[Result]:
     """runs: configuration -> seed -> per-sample test metrics (the arrays `engine.evaluate` keeps).
     looks: the seeds each configuration had at each look of a study, in order (None: one look at every seed);
     max_seeds: the study's most seeds per claim (its information fraction's denominator; None: the seeds
     there are). cpu_min: the CPU-minutes of one run of each configuration, for the cost of the seeds missing.
-    needs: estimate the seeds an undecided claim needs (off: the verdicts alone, as a simulation wants them)."""
+    needs: estimate the seeds an undecided claim needs (off: the verdicts alone, as a simulation wants them).
+    logs: the configurations trained and tested on logs (data.source=womd): a claim on a metric that needs the
+    world (true causes, counterfactuals, deletions, the closed loop; table.needs_world) of one of them is `n/a`,
+    untested and outside its family's correction."""
+    from ablate.report.table import needs_world
+
     effects = {}
+    na = {c.claim for c in cfg.claims if needs_world(c.metric) and (c.a in logs or c.b in logs)}
     for c in cfg.claims:
-        seeds, per_seed, scenes = paired_effects(runs, c, kinds)
+        seeds, per_seed, scenes = paired_effects(runs, c, kinds) if c.claim not in na else ([], [], 0)
         effects[c.claim] = (dict(zip(seeds, per_seed)), scenes)
     if looks is None:
         looks = [{k: sorted(v) for k, v in runs.items()}]
     results = {c.claim: Result(c, sorted(effects[c.claim][0]), [effects[c.claim][0][s] for s in sorted(effects[c.claim][0])],
                                effects[c.claim][1]) for c in cfg.claims}
     history: dict[str, list[int]] = {c.claim: [] for c in cfg.claims}
+    for name in na:
+        results[name].verdict, results[name].note = "n/a", "log data (data.source=womd): no known causes, no world to change or drive in"
 
     def at_look(c: Claim, look: dict[str, list[int]]) -> list[float]:
         got = effects[c.claim][0]
@@ -370,6 +379,8 @@ def evaluate_claims(runs: dict[str, dict[int, dict[str, np.ndarray]]], cfg: Clai
 
 
 def _needs(r: Result) -> str:
+    if r.verdict == "n/a":
+        return r.note
     if r.verdict != "inconclusive":
         return f"at {r.decided_at} seeds"
     if r.needed is None:

@@ -22,6 +22,7 @@ from ablate.report.table import (
     collect,
     columns,
     diagnostics,
+    from_logs,
     label_of,
     pick,
     seeds,
@@ -164,8 +165,8 @@ def claims(bundle, config: Path | None = None, any_code: bool = False):
     max_seeds and claims file where the bundle is a study's), or None when it has fewer than two configurations
     with samples. Runs of different computing code (ablate.code_digest) are paired only with any_code (or a study's
     any_code): else MixedCode."""
+    from ablate.data.config import SAMPLE_KINDS as KINDS
     from ablate.report.claims import evaluate_claims, load_config
-    from ablate.world import KINDS
 
     runs = bundle.by_label()
     if len(runs) < 2:
@@ -178,8 +179,9 @@ def claims(bundle, config: Path | None = None, any_code: bool = False):
                         f"commits {', '.join(commits)}); the claims pair runs of one version: `ablate-report "
                         "--any-code` (a study: any_code=true) pairs them anyway")
     cfg = load_config(config or claims_file(bundle))
+    logs = {label_of(r) for r in used if from_logs(r)}
     return cfg, evaluate_claims(runs, cfg, KINDS, bundle.looks or None, bundle.study.get("max_seeds"),
-                                bundle.cpu_minutes())
+                                bundle.cpu_minutes(), logs=logs)
 
 
 def stability(bundle) -> str:

@@ -77,6 +77,19 @@ BY_KIND = ("test.cause_lift", "test.cause_hit", "test.ade_ratio", "test.cause_li
            "test.road_ahead_cause_lift", "test.road_ahead_cause_hit")
 
 
+def needs_world(metric: str) -> bool:
+    """Whether a metric (a logged key, `test.` optional, or a per-sample one) needs the procedural world: the true
+    causes' scores, the counterfactual pairs and deletions (which change a scene), the closed loop (until log
+    replay drives a log). A log's runs (data.source=womd) have them n/a: never zero, never left out silently."""
+    m = metric.removeprefix("test.").removeprefix("val.")
+    return "cause" in m or m.startswith(("cf_", "faith", "closed_loop"))
+
+
+def from_logs(r: dict) -> bool:
+    """A run record trained and tested on a log dataset (its data_source tag, or its bundle record's)."""
+    return (r.get("data_source") or r.get("tags", {}).get("ablate.data_source") or "world") != "world"
+
+
 def t95(dof: int) -> float:
     """The two-sided 95 % Student t quantile."""
     from scipy import stats
@@ -87,6 +100,7 @@ def t95(dof: int) -> float:
 @dataclass
 class Cell:
     values: list[float]
+    na: bool = False  # the row's runs cannot have this metric (needs_world on a log): "n/a", not "–"
 
     @property
     def n(self) -> int:
@@ -189,6 +203,8 @@ def build(records: list[dict]) -> Report:
             x = r["metrics"].get(k)
             if x is not None and math.isfinite(x):
                 cells[k].values.append(x)
+            elif from_logs(r) and needs_world(k):
+                cells[k].na = True
         for k, x in r["metrics"].items():
             if k.startswith(tuple(f"{m}." for m in BY_KIND)) and math.isfinite(x):
                 kinds.setdefault(v, {}).setdefault(k, Cell([])).values.append(x)
@@ -206,7 +222,7 @@ def build(records: list[dict]) -> Report:
 
 
 def columns(rep: Report) -> list[str]:
-    return [k for k in METRICS if any(c[k].n for c in rep.rows.values())]
+    return [k for k in METRICS if any(c[k].n or c[k].na for c in rep.rows.values())]
 
 
 def best(rep: Report, k: str) -> set[str]:
@@ -245,10 +261,10 @@ def pick(rep: Report, names: list[str] | tuple[str, ...] | str | None = None) ->
 def cell(rep: Report, row: str, k: str, style: str = "md", delta: bool = True) -> str:
     """One table cell, the same for Markdown, LaTeX and HTML: mean ± std over seeds (the mean alone for one seed),
     the Δ against the base row (Markdown), the best bold; "–" where the row has no value (a variant without
-    attention)."""
+    attention), "n/a" where it cannot have one (needs_world, on a log)."""
     c = rep.rows[row][k]
     if not c.n:
-        return "--" if style == "latex" else "–"
+        return "n/a" if c.na else "--" if style == "latex" else "–"
     pm = r" $\pm$ " if style == "latex" else " ± "
     text = f"{c.mean:.3f}{pm}{c.std:.3f}" if c.n > 1 else f"{c.mean:.3f}"
     base = rep.base
@@ -266,7 +282,10 @@ def seeds(rep: Report, row: str) -> int:
 def caption(rep: Report) -> str:
     base = rep.base
     against = "A" if base == "A" else f"{base}, the first row: the table has no A"
-    return f"mean ± std over seeds (Δ against {against}); bold: the best per column; 95 % intervals in the CSV. "
+    logs = any(c.na for cells in rep.rows.values() for c in cells.values())
+    return (f"mean ± std over seeds (Δ against {against}); bold: the best per column; 95 % intervals in the CSV. "
+            + ("n/a: the runs' scenes are logs (data.source=womd), whose causes are unknown and which no world can "
+               "change or drive in. " if logs else ""))
 
 
 def kind_names(rep: Report) -> list[str]:

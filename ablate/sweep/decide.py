@@ -227,7 +227,7 @@ def run(s: Settings) -> int:
         from ablate.report.docs import write_results_bundle
 
         write_results_bundle(b, s.bundle, s.results, store)
-    decided = sum(r.verdict != "inconclusive" for r in results or [])
+    decided = sum(r.verdict in ("holds", "contradicted") for r in results or [])
     print(f"ablate-decide: {decided} of {len(results or [])} claims decided, {len(b.finished())} runs, "
           f"{(time.monotonic() - started) / 60:.1f} min; bundle {s.bundle}")
     return 0

@@ -24,12 +24,13 @@ Everything dropped or repaired is counted in `Counts`, per reason.
 
 from __future__ import annotations
 
-import zlib
+import hashlib
 from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ablate.data.config import LOG_KIND
 from ablate.world.config import WorldConfig
 from ablate.world.geometry import Path
 from ablate.world.map import LIGHT_STATES, Crosswalk, Lane, RoadMap, StopLine, TrafficLight
@@ -45,7 +46,11 @@ ROUTE_REACH_M = 3.0  # a frame of the ego's track belongs to a lane whose centre
 TYPES = {1: "vehicle", 2: "pedestrian", 3: "vehicle"}  # WOMD Track.ObjectType -> ours (cyclists drive)
 SIGNAL = {1: "red", 2: "yellow", 3: "green", 4: "red", 5: "yellow", 6: "green", 7: "red", 8: "yellow"}  # 0: unknown
 UNKNOWN_LIGHT = -1  # a frame whose signal state is unknown: no light state is drawn
-KIND = "real"  # WOMD's Scenario carries no scene type
+
+
+def scene_id(scenario_id: str) -> int:
+    """A scenario's id as the 63-bit integer a cache keeps in `seed` (what paired runs match samples on)."""
+    return int.from_bytes(hashlib.sha256(scenario_id.encode()).digest()[:8], "little") >> 1
 
 
 @dataclass
@@ -134,8 +139,8 @@ def to_scene(s, world: WorldConfig, counts: Counts | None = None) -> Scene | Non
     sim = SimResult(times, P - 1, np.array(ids), types, np.array(dims, dtype=np.float64), np.stack(tracks), light_ids,
                     light_states, None, route, s_ego)  # binding None: the causes are unknown
     ego_spec = AgentSpec(EGO_ID, "vehicle", *dims[0], route=route_ids)
-    seed = zlib.crc32(s.scenario_id.encode())
-    spec = ScenarioSpec(seed, KIND, "log", m, ego_spec, agents, float(s_ego[P - 1]))
+    seed = scene_id(s.scenario_id)
+    spec = ScenarioSpec(seed, LOG_KIND, "log", m, ego_spec, agents, float(s_ego[P - 1]))
     return Scene(spec, world, sim, P - 1, 0.0)
 
 

@@ -290,3 +290,21 @@ def test_a_study_resumed_mid_round_plans_the_same_round():
     have = {v: list(range(5)) for v in "AB"}
     assert plan_round(results, have, cfg, 12, 3, looked) == {"A": list(range(6)), "B": list(range(6))}
     assert plan_round(results, have, cfg, 12, 3) == {"A": list(range(8)), "B": list(range(8))}  # counted from 5
+
+
+def test_a_claim_on_what_a_log_cannot_have_is_n_a_and_leaves_its_family_s_correction():
+    """On log data (data.source=womd) the causes are unknown: a cause claim is n/a (never inconclusive for want of
+    seeds, never tested), and the other claims of its family are corrected over the claims that were tested."""
+    data = runs(0.2, seed_noise=0.01)
+    for by_seed in data.values():
+        for x in by_seed.values():
+            x["cause_lift"] = np.full(N, np.nan)
+    cfg = ClaimsConfig(0.05, 3, [Claim("B worse", "ade", "B", "A", "greater"),
+                                 Claim("B on the cause", "cause_lift", "B", "A", "greater")],
+                       {**SESOI, "cause_lift": Sesoi(0.5, "test")})
+    ade, cause = evaluate_claims(data, cfg, KINDS, logs={"A", "B"})
+    assert (cause.verdict, cause.tested, cause.seeds) == ("n/a", False, []) and "log data" in cause.note
+    assert ade.verdict == "holds" and ade.level == pytest.approx(0.05)  # one claim tested: the whole alpha
+    world = evaluate_claims(data, cfg, KINDS)  # the same NaNs from the world: no verdict can be given, no n/a
+    assert world[1].verdict == "inconclusive" and world[0].level == pytest.approx(0.025)
+    assert "| **n/a** | log data" in claims_mod.markdown([ade, cause], cfg)

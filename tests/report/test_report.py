@@ -267,3 +267,22 @@ def test_attention_stability_across_seeds_pairs_the_maps_by_scene(tmp_path):
     assert (seeds, pairs) == ("3", "3") and spread.endswith("1.000")  # seeds 0 and 1: the same maps
     assert float(mean) < 0.5  # two of the three pairs are unrelated
     assert stability(Bundle(runs[:1], {"h0": samples["h0"]})) == ""  # one seed: nothing to compare
+
+
+def test_a_log_s_runs_read_n_a_where_they_cannot_have_a_value_and_dash_where_they_do_not():
+    """A run on WOMD (data_source womd) has no cause, counterfactual or closed-loop metric: its cells say n/a, and
+    the caption says why; a world run without attention keeps its "–"."""
+    from ablate.report.table import build, cell, pick
+
+    def rec(label, source, **metrics):
+        return {"name": f"{label}-seed0", "label": label, "variant": label, "seed": 0, "status": "FINISHED",
+                "run_id": label, "error": "", "source_id": label, "metrics": {"test.ade": 0.5, **metrics},
+                "tags": {"ablate.data_source": source}}
+
+    rep = build([rec("A", "womd", **{"test.cause_lift": math.nan}), rec("F", "womd", **{"test.entropy_norm": 0.4}),
+                 rec("W", "world")])
+    assert [cell(rep, v, "test.cause_lift") for v in "AFW"] == ["n/a", "n/a", "–"]
+    assert cell(rep, "F", "closed_loop.score") == "n/a" and cell(rep, "A", "test.entropy_norm") == "–"
+    assert "test.cause_lift" in pick(rep) and "closed_loop.score" in pick(rep)
+    assert "n/a: the runs' scenes are logs" in markdown(rep)
+    assert "n/a" not in markdown(build([rec("W", "world")]))
