@@ -185,12 +185,10 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
     ckpt = out_dir / "model.pt"
     samples: dict = {}  # the test split's per-sample metrics, filled by fit
     maps: dict = {}  # and its attention maps and waypoints, for the interpretability pass
-    logs = not app.data.causes_known  # a log's scenes: no world to drive them in or to re-simulate (docs/womd.md)
-    if logs and (app.closed_loop.enabled or app.closed_loop.val_scenes):
-        log.warning("closed loop: n/a on data.source=%s (log replay is not built yet); the run is scored open loop",
+    logs = not app.data.causes_known  # a log's scenes: replayed in closed loop, never re-simulated (docs/womd.md)
+    if logs and app.closed_loop.val_scenes:
+        log.warning("closed loop on validation: n/a on data.source=%s (the test split is driven by log replay)",
                     app.data.source)
-        if run is not None:
-            run.set_tag("ablate.closed_loop", f"n/a: data.source={app.data.source}")
     val_drive = _val_drive(app) if run is not None and app.closed_loop.val_scenes and not logs else None
     final = fit(model, ds["train"], ds["val"], ds["test"], replace(app.trainer, seed=app.seed), app.optim, app.loss,
                 run if run is not None else MemoryTracker(), app.world.dt_s, ckpt if run is not None else None,
@@ -205,7 +203,7 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
         final.update(_safely(run, "val_closed_loop", "the validation closed loop", lambda: val_drive(model), at))
     if app.interpret.enabled and app.model.attention != "none":
         final.update(_interpret(run, model.cpu(), app, ds["test"], out_dir / "interpret", maps, at, samples))
-    if app.closed_loop.enabled and not logs:
+    if app.closed_loop.enabled:
         final.update(_closed_loop(run, model.cpu(), app, out_dir / "closed_loop", samples, at))
     if maps.get("attention") is not None:  # a few maps, for their stability across seeds (report.render.stability)
         import numpy as np

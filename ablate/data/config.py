@@ -11,6 +11,7 @@ from ablate.world.config import KINDS
 SPLITS = ("train", "val", "test")
 LOG_KIND = "real"  # a logged scene's kind: a WOMD Scenario carries no scene type
 SAMPLE_KINDS = (*KINDS, LOG_KIND)  # a cache's `kind` indexes this: the world's kinds keep their indices
+LOG_NA = ("crosswalk_yield", "stuck")  # closed-loop rules log replay cannot judge (ablate/drive/replay.py): n/a
 SOURCES = ("world", "womd")  # the procedural world (ablate/world/), the Waymo Open Motion Dataset (ablate/womd/)
 
 

@@ -70,17 +70,24 @@ def drive_run(name: str, app, model, cl, out: Path):
     -> (table, metrics, the folder written (scenes.csv, attention.csv), per-scene arrays closed_loop_<metric> for
     the claims' paired tests)"""
     from ablate.data.cache import split_world
+    from ablate.data.config import SAMPLE_KINDS as KINDS
     from ablate.drive import evaluate
     from ablate.drive.causes import AttentionOverDrive
     from ablate.drive.rollout import ModelPolicy
     from ablate.drive.rules import METRICS
-    from ablate.world import KINDS
 
     world = split_world(app.world, app.data, "test")
-    sc = evaluate.scenes(world, app.data.test.seed_start, cl)
+    logs = app.data.source != "world"
+    if logs:  # log replay of the test split's first scenes; what needs the world (causes, changes, suites) is n/a
+        from ablate.womd.cache import scenes as logged
+
+        sc = evaluate.log_scenes(world, logged(world, app.data, "test", cl.scenes, cl.horizon_s), cl)
+        cl = dataclasses.replace(cl, counterfactuals=0, strips=False, suites=[])
+    else:
+        sc = evaluate.scenes(world, app.data.test.seed_start, cl)
     refs = evaluate.references(world, sc, cl)
     policy = ModelPolicy(name, model.cpu(), app.raster, channels_last=app.trainer.channels_last)
-    hook = AttentionOverDrive(app.raster, model.grid.stride) if app.model.attention != "none" else None
+    hook = AttentionOverDrive(app.raster, model.grid.stride) if app.model.attention != "none" and not logs else None
     mine = evaluate.drive(policy, world, sc, cl, on_step=hook)
     metrics = evaluate.run_metrics(mine, refs, policy)
     csv = evaluate.write_rows(out / "scenes.csv", sc, [*refs, mine])

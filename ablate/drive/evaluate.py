@@ -13,6 +13,7 @@ from pathlib import Path
 from ablate.drive.causes import AttentionOverDrive, counterfactual_metrics, removable, without
 from ablate.drive.config import ClosedLoopConfig
 from ablate.drive.planner import IDMPlanner
+from ablate.drive.replay import judge_log, replay
 from ablate.drive.rollout import ConstantVelocity, Drive, Expert, ModelPolicy, Policy, run
 from ablate.drive.rules import METRICS, RULES, aggregate, judge
 from ablate.world.config import WorldConfig
@@ -45,6 +46,7 @@ class Scenes:
     kinds: list[str]
     causes: list[list[str]]
     reference: Drives
+    logs: list[Scene] | None = None  # logged scenes (log replay, ablate/drive/replay.py), else the world's
 
 
 def scenes(world: WorldConfig, first_seed: int, cfg: ClosedLoopConfig, specs: list[ScenarioSpec] | None = None) -> Scenes:
@@ -61,11 +63,26 @@ def scenes(world: WorldConfig, first_seed: int, cfg: ClosedLoopConfig, specs: li
                   Drives("expert", rows, aggregate(rows, kinds, causes), ref, seconds))
 
 
+def log_scenes(world: WorldConfig, logs: list[Scene], cfg: ClosedLoopConfig) -> Scenes:
+    """Logged scenes (a log dataset's test split), with their logs' own drives: the expert of a log is its log."""
+    t0 = time.perf_counter()
+    ref = replay(logs, world, Expert(), cfg.horizon_s, cfg.track_step, cfg.batch)
+    seconds = time.perf_counter() - t0
+    rows = [judge_log(d, d, cfg.stuck_s) for d in ref]
+    kinds, causes = [s.kind for s in logs], [list[str]() for _ in logs]
+    return Scenes([s.seed for s in logs], kinds, causes, Drives("expert", rows, aggregate(rows, kinds, causes), ref,
+                                                              seconds), logs)
+
+
 def drive(policy: Policy, world: WorldConfig, sc: Scenes, cfg: ClosedLoopConfig, on_step=None) -> Drives:
     if isinstance(policy, Expert):
         return sc.reference
-    specs = [d.spec for d in sc.reference.drives]
     t0 = time.perf_counter()
+    if sc.logs is not None:
+        drives = replay(sc.logs, world, policy, cfg.horizon_s, cfg.track_step, cfg.batch, on_step)
+        rows = [judge_log(d, r, cfg.stuck_s) for d, r in zip(drives, sc.reference.drives)]
+        return Drives(policy.name, rows, aggregate(rows, sc.kinds, sc.causes), drives, time.perf_counter() - t0)
+    specs = [d.spec for d in sc.reference.drives]
     drives = run(specs, world, policy, cfg.horizon_s, cfg.track_step, cfg.batch, on_step)
     seconds = time.perf_counter() - t0
     rows = [judge(d, r, cfg.stuck_s) for d, r in zip(drives, sc.reference.drives)]

@@ -270,10 +270,17 @@ def run(specs: list[ScenarioSpec], cfg: WorldConfig, policy: Policy, horizon_s: 
     """Drive every scene to its horizon (or its early end), `batch` scenes in lockstep. `on_step(drives, policy)`,
     where given, sees the batch after every step (the attention over a drive reads it). `pasts`: per scene, the
     spec whose history it keeps (counterfactuals)."""
+    keep = pasts if pasts is not None else [None] * len(specs)
+    return lockstep([lambda s=s, p=p: Drive(s, cfg, horizon_s, track_step, p) for s, p in zip(specs, keep)], policy,
+                    batch, on_step)
+
+
+def lockstep(makers: list, policy: Policy, batch: int = 32, on_step=None) -> list[Drive]:
+    """The drives `makers` make, `batch` at a time, stepped together until each is done: one plan per live drive
+    per step (a model's forward pass is batched)."""
     out: list[Drive] = []
-    for i in range(0, len(specs), batch):
-        keep = pasts[i : i + batch] if pasts is not None else [None] * len(specs[i : i + batch])
-        drives = [Drive(s, cfg, horizon_s, track_step, p) for s, p in zip(specs[i : i + batch], keep)]
+    for i in range(0, len(makers), batch):
+        drives = [make() for make in makers[i : i + batch]]
         while live := [d for d in drives if not d.done]:
             for d, p in zip(live, policy.plan(live)):
                 d.act(p)

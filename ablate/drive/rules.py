@@ -67,6 +67,7 @@ def judge(drive: Drive, reference: Drive, stuck_s: float = 3.0) -> dict[str, flo
     out["red_light"], out["stop_sign"] = float(red), float(signs)
     out["crosswalk_yield"] = float(_crosswalk_violation(drive, s, T))
     limit = np.array([drive.m.lanes[lid].speed_limit_mps for lid in drive.spec.ego.route])
+    limit = np.where(limit > 0, limit, np.inf)  # a lane without a limit (a log's may have none) is never exceeded
     lane = np.clip(np.searchsorted([veh.lane_start[lid] for lid in drive.spec.ego.route], s, side="right") - 1,
                    0, len(limit) - 1)
     out["speeding"] = float((ego[:, 3] > limit[lane] + SPEEDING_TOL_MPS).any())

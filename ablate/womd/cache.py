@@ -197,3 +197,24 @@ def _write(tmp: Path, world: WorldConfig, raster: RasterConfig, data: DataConfig
     return {"n": len(metas), "source": "womd", "causes_known": False, "shards": [p.name for p in files],
             "share": share(data.womd, split), "counts": dict(counts.n), "world": dataclasses.asdict(world),
             "raster": dataclasses.asdict(raster)}
+
+
+def scenes(world: WorldConfig, data: DataConfig, split: str, n: int, future_s: float) -> list:
+    """The split's first `n` scenes that convert with `future_s` of their log after the current frame, in the
+    cache's order (log replay drives them: ablate/drive/replay.py). WomdError where none does."""
+    keep, counts, out = share(data.womd, split), Counts(), []
+    for shard in shards(data.womd.shards_of(split)):
+        for offset, raw in records(shard):
+            s = parse(raw, f"{shard}: byte {offset}")
+            if keep is not None and not keep[0] <= position(s.scenario_id) < keep[1]:
+                continue
+            scene = to_scene(s, world, counts, future_s)
+            if scene is not None:
+                out.append(scene)
+                if len(out) == n:
+                    return out
+    if not out:
+        raise WomdError(f"{data.womd.shards_of(split)}: no scenario of the {split} split has {future_s:g} s of log "
+                        f"after its current step ({'; '.join(counts.lines()) or 'none in its share'}); lower "
+                        "closed_loop.horizon_s")
+    return out

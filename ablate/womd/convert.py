@@ -25,6 +25,7 @@ Everything dropped or repaired is counted in `Counts`, per reason.
 from __future__ import annotations
 
 import hashlib
+import math
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -91,10 +92,12 @@ def _dims(st: dict[str, np.ndarray], at: int) -> tuple[float, float]:
     return float(st["L"][k]), float(st["W"][k])
 
 
-def to_scene(s, world: WorldConfig, counts: Counts | None = None) -> Scene | None:
-    """The scenario as a Scene at its current frame, or None (counted) where it cannot be one."""
+def to_scene(s, world: WorldConfig, counts: Counts | None = None, future_s: float = 0.0) -> Scene | None:
+    """The scenario as a Scene at its current frame, or None (counted) where it cannot be one. `future_s`: keep at
+    least this much of the log after the current frame (log replay drives that far; a sample needs `future_steps`)."""
     counts = counts if counts is not None else Counts()
-    P, K, dt = world.past_frames, world.future_steps, world.dt_s
+    P, dt = world.past_frames, world.dt_s
+    K = max(world.future_steps, int(round(future_s / dt)))
     t_src = np.asarray(s.timestamps_seconds, dtype=np.float64)
     now_src = s.current_time_index
     if len(t_src) < 2 or not 0 <= now_src < len(t_src) or not 0 <= s.sdc_track_index < len(s.tracks):
@@ -103,7 +106,7 @@ def to_scene(s, world: WorldConfig, counts: Counts | None = None) -> Scene | Non
     t_now = float(t_src[now_src])
     times = dt * (np.arange(P + K) - (P - 1))  # 0 at the current frame, like the world's
     if t_now + times[0] < t_src[0] - 1e-6 or t_now + times[-1] > t_src[-1] + 1e-6:
-        counts.add("scenario shorter than past_frames and future_steps at world.dt_s")
+        counts.add("scenario shorter than past_frames and the future asked for at world.dt_s")
         return None
     ego_st = _states(s.tracks[s.sdc_track_index])
     ego, ego_ok = resample(ego_st, t_src, t_now + times)
@@ -209,10 +212,11 @@ def _route(m: RoadMap, ego: np.ndarray, now: int, counts: Counts) -> tuple[list[
     for x, y, yaw, _ in ego[now:]:
         best, best_d = None, ROUTE_REACH_M
         for lane in m.lanes.values():
-            s, d = lane.path.project(np.array([[x, y]]))
-            heading = lane.path.pose(float(s[0]))[2]
-            if abs(float(d[0])) < best_d and abs((yaw - heading + np.pi) % (2 * np.pi) - np.pi) < ROUTE_HEADING_RAD:
-                best, best_d = lane.id, abs(float(d[0]))
+            s, _ = lane.path.project(np.array([[x, y]]))
+            px, py, heading = lane.path.pose(float(s[0]))
+            dist = math.hypot(x - px, y - py)  # to the nearest point of the lane (the signed offset is 0 in line beyond its end)
+            if dist < best_d and abs((yaw - heading + np.pi) % (2 * np.pi) - np.pi) < ROUTE_HEADING_RAD:
+                best, best_d = lane.id, dist
         if best is not None and (not chain or chain[-1] != best):
             chain.append(best)
     if not chain:

@@ -270,8 +270,9 @@ def test_attention_stability_across_seeds_pairs_the_maps_by_scene(tmp_path):
 
 
 def test_a_log_s_runs_read_n_a_where_they_cannot_have_a_value_and_dash_where_they_do_not():
-    """A run on WOMD (data_source womd) has no cause, counterfactual or closed-loop metric: its cells say n/a, and
-    the caption says why; a world run without attention keeps its "–"."""
+    """A run on WOMD (data_source womd) has no cause, counterfactual or deletion metric: its cells say n/a, and the
+    caption says why; a world run without attention keeps its "–", and so does a log's run that did not drive (its
+    closed loop is log replay)."""
     from ablate.report.table import build, cell, pick
 
     def rec(label, source, **metrics):
@@ -282,7 +283,8 @@ def test_a_log_s_runs_read_n_a_where_they_cannot_have_a_value_and_dash_where_the
     rep = build([rec("A", "womd", **{"test.cause_lift": math.nan}), rec("F", "womd", **{"test.entropy_norm": 0.4}),
                  rec("W", "world")])
     assert [cell(rep, v, "test.cause_lift") for v in "AFW"] == ["n/a", "n/a", "–"]
-    assert cell(rep, "F", "closed_loop.score") == "n/a" and cell(rep, "A", "test.entropy_norm") == "–"
-    assert "test.cause_lift" in pick(rep) and "closed_loop.score" in pick(rep)
+    assert cell(rep, "F", "test.faithfulness_m") == "n/a" and cell(rep, "F", "test.cf_jsd") == "n/a"
+    assert cell(rep, "F", "closed_loop.score") == "–" and cell(rep, "A", "test.entropy_norm") == "–"
+    assert "test.cause_lift" in pick(rep) and "closed_loop.score" not in pick(rep)
     assert "n/a: the runs' scenes are logs" in markdown(rep)
     assert "n/a" not in markdown(build([rec("W", "world")]))

@@ -71,7 +71,7 @@ def test_scenarios_that_cannot_be_scenes_are_counted_not_crashed_on():
     alone.sdc_track_index = 99
     assert [to_scene(s, WORLD, counts) for s in (bad_ego, short, alone)] == [None, None, None]
     assert counts.n == {"ego track invalid at the current step or within the frames": 1,
-                        "scenario shorter than past_frames and future_steps at world.dt_s": 1,
+                        "scenario shorter than past_frames and the future asked for at world.dt_s": 1,
                         "scenario without a current step or an ego track": 1}
     lost = scenario(3)
     del lost.map_features[:]  # no lane at all: the ego's own track is its route

@@ -123,7 +123,8 @@ def test_bad_womd_settings_fail_in_one_line(tmp_path, args, message):
 @pytest.mark.slow
 def test_a_smoke_sweep_on_a_womd_shard_reports_its_cause_columns_as_n_a(shards):
     """The issue's path: 50 synthetic scenarios through `ablate-data build` and `ablate-train experiment=smoke
-    data=womd` (A and F: the baseline and every component) to a report whose cause columns read n/a."""
+    data=womd` (A and F: the baseline and every component) to a report whose cause columns read n/a, the test split
+    driven by log replay."""
     data = ["data=womd", f"data.womd.path={shards / 'shards'}", f"data.root={shards / 'cache'}"]
     built = cli("build", *data, "raster=smoke", "--quiet")
     assert built.returncode == 0, built.stderr
@@ -136,7 +137,12 @@ def test_a_smoke_sweep_on_a_womd_shard_reports_its_cause_columns_as_n_a(shards):
             for line in table.splitlines()[2:4]}
     assert set(rows) == {"A", "F"}
     lift, score = header.index("lift"), header.index("closed-loop score")
-    assert rows["F"][lift] == "n/a" and rows["A"][lift] == "n/a" and rows["F"][score] == "n/a"
-    assert rows["F"][header.index("S/log l")] not in ("n/a", "–")  # what a log can have, it has
+    assert rows["F"][lift] == "n/a" and rows["A"][lift] == "n/a"
+    for v in "AF":  # what a log can have, it has: its closed loop is log replay
+        assert rows[v][score] not in ("n/a", "–") and 0.0 <= float(rows[v][score].split()[0].strip("*")) <= 1.0
+    assert rows["F"][header.index("S/log l")] not in ("n/a", "–")
     assert "n/a: the runs' scenes are logs" in r.stdout
-    assert "| **n/a** | log data (data.source=womd)" in r.stdout  # the claims on causes and the closed loop
+    claims = {line.split("|")[2].strip(): line for line in r.stdout.splitlines() if line.startswith("| secondary |")}
+    assert "| **n/a** | log data" in claims["F's attention lies on the cause more than B's (lift, causes other than "
+                                           "the road)"]
+    assert "n/a" not in claims["F drives no worse than A in closed loop (score, margin 0.05)"]
