@@ -61,8 +61,10 @@ lint: dev
 	$(BIN)/mypy
 	$(BIN)/python scripts/import_cycles.py
 
+# Every core: one worker runs the tests that drive the engines, in order, the others the rest, a file at a time
+# (tests/conftest.py).
 test: lint services
-	$(BIN)/python -m pytest -q -n 0 --durations=15 -m "slow or not slow"
+	$(BIN)/python -m pytest -q -n auto --dist loadgroup --durations=15 -m "slow or not slow"
 
 # The fast tier: no services, no slow tests (under two minutes on two cores).
 test-fast: lint

@@ -35,19 +35,30 @@ def _strays() -> set[Path]:
 
 
 IMAGE_TESTS = "tests/docker/test_image.py"
+SERVICES = "services"  # the xdist group of every file with a test that drives an engine: one worker, in order
+_IMAGES = pytest.StashKey[bool]()
 
 
 @pytest.hookimpl(trylast=True)  # after `-m` has deselected: a tier without the image tests starts no build
 def pytest_collection_modifyitems(session, config, items) -> None:
-    """The image tests run last, and their builds start now, in the background (helpers.images): the downloads
-    of an image build then overlap the rest of the suite."""
-    last = [i for i in items if i.nodeid.startswith(IMAGE_TESTS)]
-    if last:
-        items[:] = [i for i in items if not i.nodeid.startswith(IMAGE_TESTS)] + last
-        if any("missing" not in i.name for i in last):
-            from helpers import images
+    """Every file is one xdist group (`--dist loadgroup`: its module fixtures built once), except that every file
+    with a services test joins one group, which one worker runs in order while the others take the rest: the
+    engines (one PostgreSQL, one SLURM) see one test at a time. That group runs first and the image tests last in
+    it: their builds (helpers.images), started by its first test, overlap the rest of the suite."""
+    services = {i.path for i in items if i.get_closest_marker("services")}
+    for i in items:
+        i.add_marker(pytest.mark.xdist_group(SERVICES if i.path in services else i.nodeid.split("::")[0]))
+    images = [i for i in items if i.nodeid.startswith(IMAGE_TESTS)]
+    engines = [i for i in items if i.path in services and i not in images]
+    items[:] = engines + images + [i for i in items if i.path not in services]
+    config.stash[_IMAGES] = any("missing" not in i.name for i in images)
 
-            images.start()
+
+def pytest_runtest_setup(item) -> None:
+    if item.config.stash.get(_IMAGES, False) and any(m.args == (SERVICES,) for m in item.iter_markers("xdist_group")):
+        from helpers import images
+
+        images.start()  # where the services group runs: the image builds begin with it
 
 
 def pytest_sessionstart(session) -> None:
