@@ -14,6 +14,20 @@ from ablate.world import WorldConfig
 torch.set_num_threads(1)
 
 
+@pytest.fixture(autouse=True)
+def _mlflow_http_limits():
+    """`tracking.open_store` bounds MLflow's HTTP calls through the process's environment (set once: a process has
+    one tracking config). A test that opens a store in this process must not hand its limits to the ablate-train
+    processes later tests start (a 2-s timeout from a test of an unreachable server failed a loaded live one)."""
+    import os
+
+    before = {k: v for k, v in os.environ.items() if k.startswith("MLFLOW_HTTP_REQUEST_")}
+    yield
+    for k in [k for k in os.environ if k.startswith("MLFLOW_HTTP_REQUEST_")]:
+        del os.environ[k]
+    os.environ.update(before)
+
+
 @pytest.fixture
 def world() -> WorldConfig:
     return WorldConfig()

@@ -53,7 +53,7 @@ def test_a_server_that_dies_mid_run_fails_it_in_one_line_and_the_rerun_resumes_w
     try:
         steps = 400  # the server dies a second after the first snapshot (step 20), well before the last step
         args = ["variant=A", *TINY, f"trainer.steps={steps}", f"trainer.eval_every={steps}", "trainer.snapshot_every=20",
-                "tracking=server", f"tracking.uri={srv.uri}", "tracking.flush_every=20", "tracking.timeout_s=3",
+                "tracking=server", f"tracking.uri={srv.uri}", "tracking.flush_every=20", "tracking.timeout_s=30",
                 f"hydra.run.dir={tmp_path}/job", f"data.root={tmp_path}/cache", "interpret.enabled=false"]
         victim = Running(tmp_path, args)
         s = open_store(TrackingConfig(uri=srv.uri))
