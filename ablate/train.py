@@ -185,11 +185,7 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
     ckpt = out_dir / "model.pt"
     samples: dict = {}  # the test split's per-sample metrics, filled by fit
     maps: dict = {}  # and its attention maps and waypoints, for the interpretability pass
-    logs = not app.data.causes_known  # a log's scenes: replayed in closed loop, never re-simulated (docs/womd.md)
-    if logs and app.closed_loop.val_scenes:
-        log.warning("closed loop on validation: n/a on data.source=%s (the test split is driven by log replay)",
-                    app.data.source)
-    val_drive = _val_drive(app) if run is not None and app.closed_loop.val_scenes and not logs else None
+    val_drive = _val_drive(app) if run is not None and app.closed_loop.val_scenes else None
     final = fit(model, ds["train"], ds["val"], ds["test"], replace(app.trainer, seed=app.seed), app.optim, app.loss,
                 run if run is not None else MemoryTracker(), app.world.dt_s, ckpt if run is not None else None,
                 out_dir / "snapshot.pt", samples, maps, bar=not multirun and sys.stderr.isatty(),
@@ -237,8 +233,13 @@ def _val_drive(app):
     from ablate.data.cache import split_world
     from ablate.drive.evaluate import Validation
 
+    logs = None
+    if app.data.source != "world":  # a log's validation scenes, driven by log replay (ablate/drive/replay.py)
+        from ablate.womd.cache import scenes
+
+        logs = lambda n, horizon_s: scenes(app.world, app.data, "val", n, horizon_s)  # noqa: E731
     return Validation(split_world(app.world, app.data, "val"), app.data.val.seed_start, app.closed_loop, app.raster,
-                      app.trainer.channels_last)
+                      app.trainer.channels_last, logs)
 
 
 def _safely(run, tag: str, what: str, work, at: int) -> dict[str, float]:

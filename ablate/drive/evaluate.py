@@ -93,16 +93,20 @@ class Validation:
     """The validation split's closed loop, for choosing a recipe (never the test scenes): the first
     closed_loop.val_scenes validation scenes, their expert drives made once, a model driven on them whenever asked."""
 
-    def __init__(self, world: WorldConfig, first_seed: int, cfg: ClosedLoopConfig, raster, channels_last: bool) -> None:
+    def __init__(self, world: WorldConfig, first_seed: int, cfg: ClosedLoopConfig, raster, channels_last: bool,
+                 logs=None) -> None:
+        """`logs`: where the validation split is a log's, a function giving its first scenes (log replay)."""
         self.world, self.first_seed, self.raster, self.channels_last = world, first_seed, raster, channels_last
         self.cfg = dataclasses.replace(cfg, scenes=max(cfg.val_scenes, 1), counterfactuals=0, strips=False, suites=[],
                                        references=["expert"])
+        self.logs = logs
         self._scenes: Scenes | None = None
 
     def __call__(self, model) -> dict[str, float]:
         """The model's val.closed_loop.<metric> (overall, not per kind), the model left in the mode it was in."""
         if self._scenes is None:
-            self._scenes = scenes(self.world, self.first_seed, self.cfg)
+            self._scenes = (scenes(self.world, self.first_seed, self.cfg) if self.logs is None
+                            else log_scenes(self.world, self.logs(self.cfg.scenes, self.cfg.horizon_s), self.cfg))
         training = model.training
         try:
             d = drive(ModelPolicy("model", model, self.raster, self.channels_last), self.world, self._scenes, self.cfg)

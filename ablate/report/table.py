@@ -79,16 +79,15 @@ BY_KIND = ("test.cause_lift", "test.cause_hit", "test.ade_ratio", "test.cause_li
 
 def needs_world(metric: str) -> bool:
     """Whether a metric (a logged key, `test.` optional, or a per-sample one) needs the procedural world: the true
-    causes' scores, the counterfactual pairs and deletions (which change a scene), the stress suites, the
-    validation closed loop, and what a log cannot judge (drive.replay.LOG_NA). A log's runs (data.source=womd) have
-    them n/a: never zero, never left out silently; their test closed loop is log replay."""
+    causes' scores, the counterfactual pairs and deletions (which change a scene), the stress suites, and what a log
+    cannot judge (data.config.LOG_NA). A log's runs (data.source=womd) have them n/a: never zero, never left out
+    silently; their closed loops (validation and test) are log replay."""
     from ablate.data.config import LOG_NA
 
-    m = metric.removeprefix("test.")
+    m = metric.removeprefix("test.").removeprefix("val.")
     cl = m.removeprefix("closed_loop.").removeprefix("closed_loop_")
-    return ("cause" in m or m.startswith(("cf_", "faith", "val.closed_loop", "closed_loop.cf_", "closed_loop_cf_",
-                                          "closed_loop.suite", "closed_loop.attention"))
-            or (m != cl and cl in LOG_NA))
+    return ("cause" in m or m.startswith(("cf_", "faith", "closed_loop.cf_", "closed_loop_cf_", "closed_loop.suite",
+                                          "closed_loop.attention")) or (m != cl and cl in LOG_NA))
 
 
 def from_logs(r: dict) -> bool:

@@ -146,3 +146,12 @@ def test_a_smoke_sweep_on_a_womd_shard_reports_its_cause_columns_as_n_a(shards):
     assert "| **n/a** | log data" in claims["F's attention lies on the cause more than B's (lift, causes other than "
                                            "the road)"]
     assert "n/a" not in claims["F drives no worse than A in closed loop (score, margin 0.05)"]
+    from ablate.tracking import TrackingConfig, open_store
+
+    store = open_store(TrackingConfig(root=str(shards / "runs")))
+    kids = [r for r in store.client.search_runs([store.experiment_id]) if "ablate.variant" in r.data.tags]
+    assert len(kids) == 2
+    for r in kids:  # both closed loops drove (a failed pass would leave the run FINISHED with an error tag)
+        assert not [k for k in r.data.tags if k.endswith("_error")], r.data.tags
+        assert 0.0 <= r.data.metrics["val.closed_loop.score"] <= 1.0 and r.data.metrics["closed_loop.scenes"] > 0
+        assert r.data.tags["ablate.data_source"] == "womd"
