@@ -65,6 +65,20 @@ def load_run(store, run_id: str):
     return app, model
 
 
+def test_scenes(app, world, cl):
+    """The test scenes a closed loop drives, with the expert's drives of them, and the closed-loop config they allow:
+    the world's first seeds, or a log's first scenarios by log replay, where what needs the world (counterfactual
+    drives, the drive strips of the panel, the stress suites) is left out."""
+    from ablate.drive import evaluate
+
+    if app.data.source == "world":
+        return evaluate.scenes(world, app.data.test.seed_start, cl), cl
+    from ablate.womd.cache import scenes as logged
+
+    sc = evaluate.log_scenes(world, logged(world, app.data, "test", cl.scenes, cl.horizon_s), cl)
+    return sc, dataclasses.replace(cl, counterfactuals=0, strips=False, suites=[])
+
+
 def drive_run(name: str, app, model, cl, out: Path):
     """Drive one trained model in its own test world, with the references.
     -> (table, metrics, the folder written (scenes.csv, attention.csv), per-scene arrays closed_loop_<metric> for
@@ -78,13 +92,7 @@ def drive_run(name: str, app, model, cl, out: Path):
 
     world = split_world(app.world, app.data, "test")
     logs = app.data.source != "world"
-    if logs:  # log replay of the test split's first scenes; what needs the world (causes, changes, suites) is n/a
-        from ablate.womd.cache import scenes as logged
-
-        sc = evaluate.log_scenes(world, logged(world, app.data, "test", cl.scenes, cl.horizon_s), cl)
-        cl = dataclasses.replace(cl, counterfactuals=0, strips=False, suites=[])
-    else:
-        sc = evaluate.scenes(world, app.data.test.seed_start, cl)
+    sc, cl = test_scenes(app, world, cl)
     refs = evaluate.references(world, sc, cl)
     policy = ModelPolicy(name, model.cpu(), app.raster, channels_last=app.trainer.channels_last)
     hook = AttentionOverDrive(app.raster, model.grid.stride) if app.model.attention != "none" and not logs else None
@@ -165,7 +173,7 @@ def _main(a) -> tuple[str, str]:
         log.info("ablate-drive: driving %s (and the expert) on %d test scenes for %.0f s each", a.policy, cfg.scenes,
                  cfg.horizon_s)
         world = split_world(app.world, app.data, "test")
-        sc = evaluate.scenes(world, app.data.test.seed_start, cfg)
+        sc, cfg = test_scenes(app, world, cfg)
         refs = evaluate.references(world, sc, dataclasses.replace(cfg, references=list(dict.fromkeys(["expert", a.policy]))))
         out = evaluate.write_rows(Path(a.out or root / "drive" / a.policy) / "scenes.csv", sc, refs)
         text = evaluate.table(refs)

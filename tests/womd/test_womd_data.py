@@ -155,3 +155,19 @@ def test_a_smoke_sweep_on_a_womd_shard_reports_its_cause_columns_as_n_a(shards):
         assert not [k for k in r.data.tags if k.endswith("_error")], r.data.tags
         assert 0.0 <= r.data.metrics["val.closed_loop.score"] <= 1.0 and r.data.metrics["closed_loop.scenes"] > 0
         assert r.data.tags["ablate.data_source"] == "womd"
+
+
+def test_ablate_drive_replays_a_log_s_test_split(shards):
+    """`ablate-drive --policy cv data=womd ...`: the references drive the test split's first scenarios by log replay;
+    what a log cannot judge reads nan."""
+    r = subprocess.run([sys.executable, "-m", "ablate.drive.cli", "--policy", "cv", "--scenes", "3", "--horizon", "4",
+                        "data=womd", f"data.womd.path={shards / 'shards'}", "raster=smoke",
+                        f"tracking.root={shards / 'runs'}"], capture_output=True, text=True, cwd=shards)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = {line.split("|")[1].strip(): line.split("|")[2:-1] for line in r.stdout.splitlines()
+            if line.startswith(("| expert |", "| cv |"))}
+    assert set(rows) == {"expert", "cv"} and all(int(v[0]) == 3 for v in rows.values())
+    head = next(line for line in r.stdout.splitlines() if line.startswith("| policy |")).split("|")[2:-1]
+    cols = [c.strip() for c in head]
+    assert rows["expert"][cols.index("crosswalk_yield")].strip() == "nan"
+    assert rows["expert"][cols.index("progress")].strip() == "1.000"  # the log is the expert
