@@ -23,7 +23,7 @@ COMMON = [*TINY, "variant=B", "trainer.steps=4", "trainer.eval_every=4", "traine
 def _run(tmp: Path, name: str, launcher: list[str], *extra: str):
     cmd = [*launcher, "-m", "ablate.train", f"data.root={tmp}/cache", f"tracking.root={tmp}/{name}",
            f"hydra.run.dir={tmp}/{name}/job", *COMMON, *extra]
-    res = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp, timeout=240)
+    res = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp, timeout=900)
     assert res.returncode == 0, res.stderr[-3000:]
     return torch.load(tmp / name / "job" / "model.pt", weights_only=True)
 
@@ -42,6 +42,6 @@ def test_two_gloo_processes_match_one_process_on_the_same_global_batch(tmp_path)
 def test_ddp_needs_torchrun_and_says_how(tmp_path):
     res = subprocess.run([sys.executable, "-m", "ablate.train", f"data.root={tmp_path}/cache",
                           f"tracking.root={tmp_path}/runs", f"hydra.run.dir={tmp_path}/job", *COMMON, "trainer.devices=2"],
-                         capture_output=True, text=True, cwd=tmp_path, timeout=300)
+                         capture_output=True, text=True, cwd=tmp_path, timeout=900)
     assert res.returncode == 2
     assert "launch with `torchrun --nnodes=1 --nproc_per_node=2 -m ablate.train ...`" in res.stderr

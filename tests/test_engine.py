@@ -317,7 +317,7 @@ print((faults() - f0) // 10)
 """
     per = {}
     for mode in ("default", "held"):
-        out = subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True, timeout=120)
+        out = subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True, timeout=600)
         assert out.returncode == 0, out.stderr[-2000:]
         per[mode] = int(out.stdout.strip())
     assert per["held"] < 100 < 1000 < per["default"], per

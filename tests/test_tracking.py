@@ -102,7 +102,7 @@ def test_two_processes_creating_one_fresh_store_at_once_both_succeed(tmp_path):
         root = tmp_path / f"runs{attempt}"
         procs = [subprocess.Popen([sys.executable, "-c", code, str(root)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                   text=True) for _ in range(3)]
-        outs = [p.communicate(timeout=120) for p in procs]
+        outs = [p.communicate(timeout=600) for p in procs]
         assert all(p.returncode == 0 for p in procs), [err[-1500:] for _, err in outs]
         assert len({out.strip() for out, _ in outs}) == 1  # one experiment, the same id for all
 

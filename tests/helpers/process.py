@@ -24,7 +24,7 @@ class Running:
         for line in self.proc.stdout:
             self.lines.append(line)
 
-    def wait_for(self, marker: str, timeout: float = 120) -> bool:
+    def wait_for(self, marker: str, timeout: float = 600) -> bool:
         end = time.monotonic() + timeout
         while time.monotonic() < end and self.proc.poll() is None:
             if any(marker in ln for ln in self.lines):

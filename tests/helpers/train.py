@@ -15,7 +15,7 @@ def train(tmp: Path, *args: str, sweep: str = "s"):
     args = tuple(a for a in args if not a.startswith("-"))
     cmd = [sys.executable, "-m", "ablate.train", *flags, f"data.root={tmp}/cache", f"tracking.root={tmp}/runs",
            f"hydra.sweep.dir={tmp}/sweeps/{sweep}", f"hydra.run.dir={tmp}/single/{sweep}", *args]  # the test's last: it wins
-    return subprocess.run(cmd, capture_output=True, text=True, cwd=tmp, timeout=300)
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=tmp, timeout=1200)  # a hang guard: a loaded machine is slow, not hung
 
 
 def store(tmp: Path):

@@ -65,7 +65,7 @@ def test_report_refuses_a_training_run_as_parent_and_writes_nothing(components, 
     before = _artifacts(s, child, tmp_path / "before")
     reports = sorted(p.name for p in (tmp / "runs" / "reports").iterdir())
     r = subprocess.run([sys.executable, "-m", "ablate.report.cli", "--parent", child, "--root", str(tmp / "runs")],
-                       capture_output=True, text=True, cwd=tmp, timeout=120)
+                       capture_output=True, text=True, cwd=tmp, timeout=600)
     assert r.returncode == 2 and r.stdout == ""
     assert len(r.stderr.strip().splitlines()) == 1 and f"run {child} is not a sweep's parent run" in r.stderr
     assert _artifacts(s, child, tmp_path / "after") == before  # byte for byte

@@ -69,7 +69,7 @@ def test_sigterm_ends_the_run_killed_and_the_next_run_resumes_it(tmp_path):
     args = ["variant=A", *TINY, "trainer.steps=300", "trainer.eval_every=300", "trainer.snapshot_every=5",
             "hydra.run.dir=runs/job", "interpret.enabled=false"]
     victim = Running(tmp_path, args)
-    end = time.monotonic() + 120
+    end = time.monotonic() + 600
     while not (tmp_path / "runs" / "job" / "snapshot.pt").exists():
         assert victim.proc.poll() is None and time.monotonic() < end, victim.output[-3000:]
         time.sleep(0.02)

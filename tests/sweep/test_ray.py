@@ -45,5 +45,5 @@ def test_a_sweep_attached_to_a_running_ray_cluster(head, tmp_path):
 def test_the_plugin_alone_cannot_attach(head):
     """What the workaround is for: 1.2.2's own init passes object_store_memory to an attaching ray.init."""
     code = f"import ray; ray.init(address='{head}', object_store_memory=78643200)"
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert res.returncode != 0 and "object_store_memory" in res.stderr

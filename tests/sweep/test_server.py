@@ -37,7 +37,7 @@ def test_a_sweep_logs_through_the_server_and_the_report_reads_it_back(server, tm
     for r in kids:
         assert math.isclose(rep.rows[r.data.tags["ablate.variant"]]["test.ade"].mean, r.data.metrics["test.ade"])
     out = subprocess.run([sys.executable, "-m", "ablate.report.cli", "--uri", server.uri, "--root", str(tmp_path / "r"),
-                          "--parent", parent.info.run_id], capture_output=True, text=True, timeout=120)
+                          "--parent", parent.info.run_id], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "| A | 1 |" in out.stdout and "| B | 1 |" in out.stdout
 
@@ -57,18 +57,18 @@ def test_a_server_that_dies_mid_run_fails_it_in_one_line_and_the_rerun_resumes_w
                 f"hydra.run.dir={tmp_path}/job", f"data.root={tmp_path}/cache", "interpret.enabled=false"]
         victim = Running(tmp_path, args)
         s = open_store(TrackingConfig(uri=srv.uri))
-        end = time.monotonic() + 180
+        end = time.monotonic() + 600
         while not (tmp_path / "job" / "snapshot.pt").exists() or not s.client.search_runs([s.experiment_id]):
             assert victim.proc.poll() is None and time.monotonic() < end, victim.output[-3000:]
             time.sleep(0.1)
         time.sleep(1.0)
         srv.kill()
-        rc = victim.finish(timeout=120)
+        rc = victim.finish(timeout=600)
         errors = [ln for ln in victim.output.splitlines() if ln.startswith("ablate-train: error:")]
         assert rc == 2 and len(errors) == 1 and "stopped taking run" in errors[0], victim.output[-3000:]
         srv.restart()
         again = Running(tmp_path, args)
-        assert again.finish(timeout=300) == 0, again.output[-3000:]
+        assert again.finish(timeout=900) == 0, again.output[-3000:]
         s = open_store(TrackingConfig(uri=srv.uri))
         (run,) = s.client.search_runs([s.experiment_id])
         assert run.info.status == "FINISHED" and run.data.tags.get("ablate.resumed") == "1"

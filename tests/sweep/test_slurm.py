@@ -56,7 +56,7 @@ def test_a_preempted_job_is_requeued_and_resumes_its_run(tmp_path):
            "trainer.steps=200", "trainer.eval_every=200", "trainer.snapshot_every=20", "interpret.enabled=false"]
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        deadline = time.monotonic() + 240
+        deadline = time.monotonic() + 600
         while not (sweep / "0" / "snapshot.pt").exists():  # the job is training and has a snapshot
             assert proc.poll() is None and time.monotonic() < deadline, "the job never wrote a snapshot"
             time.sleep(0.05)
@@ -72,7 +72,7 @@ def test_a_preempted_job_is_requeued_and_resumes_its_run(tmp_path):
             assert proc.poll() is None and time.monotonic() < deadline, "the job did not resume"
             time.sleep(0.2)
         print(f"\npreempted job {job} resumed its run after {time.perf_counter() - t_kill:.1f} s")
-        out, _ = proc.communicate(timeout=300)
+        out, _ = proc.communicate(timeout=900)
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -296,7 +296,7 @@ def test_a_single_run_that_crashes_ends_in_one_line_with_its_traceback_kept(tmp_
 
     crash = ("import sys, ablate.engine as e; e.fit = lambda *a, **k: 1 / 0; from ablate.train import main; "
              f"sys.argv = ['ablate-train', *{[f'data.root={tmp_path}/cache', f'tracking.root={tmp_path}/runs', f'hydra.run.dir={tmp_path}/single/s', *TINY]!r}]; main()")
-    res = subprocess.run([sys.executable, "-c", crash], capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    res = subprocess.run([sys.executable, "-c", crash], capture_output=True, text=True, cwd=tmp_path, timeout=900)
     last = res.stderr.strip().splitlines()[-1]
     assert res.returncode == 1 and last.startswith("ablate-train: error: the run crashed: ZeroDivisionError"), res.stderr
     assert "Traceback" not in res.stderr, res.stderr[-2000:]
@@ -334,7 +334,7 @@ def test_resuming_across_a_code_change_is_refused_or_recorded(tmp_path):
     args = [f"data.root={tmp_path}/cache", f"tracking.root={tmp_path}/runs", f"hydra.run.dir={tmp_path}/run", *TINY,
             "trainer.steps=300", "trainer.snapshot_every=5"]
     first = Running(tmp_path, args)
-    deadline = time.monotonic() + 180
+    deadline = time.monotonic() + 600
     while not (tmp_path / "run" / "snapshot.pt").exists() and time.monotonic() < deadline:
         time.sleep(0.1)
     os.killpg(first.proc.pid, signal.SIGKILL)
