@@ -235,9 +235,11 @@ def _val_drive(app):
 
     logs = None
     if app.data.source != "world":  # a log's validation scenes, driven by log replay (ablate/drive/replay.py)
+        from functools import partial
+
         from ablate.womd.cache import scenes
 
-        logs = lambda n, horizon_s: scenes(app.world, app.data, "val", n, horizon_s)  # noqa: E731
+        logs = partial(scenes, app.world, app.data, "val")  # (n, horizon_s) -> the first n scenes
     return Validation(split_world(app.world, app.data, "val"), app.data.val.seed_start, app.closed_loop, app.raster,
                       app.trainer.channels_last, logs)
 
