@@ -94,9 +94,18 @@ def test_ablate_data_builds_shows_and_verifies_a_womd_split(shards):
     assert ok.returncode == 0 and ok.stdout.count(" ok") == 3, ok.stdout + ok.stderr
 
 
+def _not_a_scenario(b: bytes) -> bytes:
+    from ablate.womd.tfrecord import masked_crc
+
+    data = b"\x08\x01" * 40  # a valid protobuf that is no Scenario, in a valid record
+    head = len(data).to_bytes(8, "little")
+    return head + masked_crc(head).to_bytes(4, "little") + data + masked_crc(data).to_bytes(4, "little") + b
+
+
 @pytest.mark.parametrize("damage, message", [
     (lambda b: b[:-3], "truncated record"),
     (lambda b: b[:5000] + bytes([b[5000] ^ 0xFF]) + b[5001:], "the record's CRC does not match"),
+    (_not_a_scenario, "not a Scenario"),
 ])
 def test_a_bad_shard_fails_in_one_line_naming_file_and_offset_and_keeps_no_cache(shards, damage, message):
     shard = shards / "shards" / "synthetic.tfrecord-00000-of-00001"
@@ -112,6 +121,7 @@ def test_a_bad_shard_fails_in_one_line_naming_file_and_offset_and_keeps_no_cache
 @pytest.mark.parametrize("args, message", [
     (["data=womd"], "data=womd needs its shards: set data.womd.path="),
     (["data=womd", "data.womd.path=/nowhere/at/all"], "/nowhere/at/all: no such file or folder"),
+    (["data=womd", "data.womd.path=/proc/self"], "no TFRecord shards"),
     (["data=womd", "data.womd.path=x", "data.recovery.rounds=1"], "a log has none: set data.recovery.rounds=0"),
     (["data=womd", "data.womd.path=x", "data.womd.val_share=0.6", "data.womd.test_share=0.5"], "must stay below 1"),
 ])
