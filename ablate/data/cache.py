@@ -42,17 +42,19 @@ from ablate.world import CAUSE_KINDS, WorldConfig, generate
 DATA_VERSION = 1  # bump when the cache's layout changes
 
 
-def _code_digest() -> str:
-    """A hash of the code that decides what a seed renders to (the world, the rasterizer, this module),
-    so that editing it invalidates old caches instead of silently serving stale samples."""
+def code_digest(*more: str) -> str:
+    """A hash of the code that decides what a sample renders to (the world, the rasterizer, this module, and the
+    packages `more` names: a log reader's), so that editing it invalidates old caches instead of silently serving
+    stale samples."""
     pkg = Path(__file__).resolve().parents[1]
     h = hashlib.sha256()
-    for path in sorted([*(pkg / "world").glob("*.py"), *(pkg / "raster").glob("*.py"), Path(__file__).resolve()]):
+    files = [p for d in ("world", "raster", *more) for p in (pkg / d).glob("*.py")]
+    for path in sorted([*files, Path(__file__).resolve()]):
         h.update(path.name.encode() + path.read_bytes())
     return h.hexdigest()[:12]
 
 
-CODE_DIGEST = _code_digest()
+CODE_DIGEST = code_digest()
 MAX_OBJECTS = 32  # objects_future keeps the nearest this many agents
 log = logging.getLogger("ablate.data")
 

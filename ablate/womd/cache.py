@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ablate.data.cache import DATA_VERSION, array_specs, cached, npy_header, scene_record, write_meta
+from ablate.data.cache import DATA_VERSION, array_specs, cached, code_digest, npy_header, scene_record, write_meta
 from ablate.data.config import SPLITS, DataConfig, WomdConfig
 from ablate.raster import RasterConfig
 from ablate.womd.convert import Counts, scene_id, to_scene
@@ -43,17 +43,7 @@ CHUNK = 8  # records per task of a worker
 log = logging.getLogger("ablate.data")
 
 
-def _digest() -> str:
-    pkg = Path(__file__).resolve().parents[1]
-    files = [*(pkg / "world").glob("*.py"), *(pkg / "raster").glob("*.py"), *(pkg / "womd").glob("*.py"),
-             pkg / "data" / "cache.py"]
-    h = hashlib.sha256()
-    for path in sorted(files):
-        h.update(path.name.encode() + path.read_bytes())
-    return h.hexdigest()[:12]
-
-
-CODE_DIGEST = _digest()
+CODE_DIGEST = code_digest("womd")
 
 
 def share(womd: WomdConfig, split: str) -> tuple[float, float] | None:
