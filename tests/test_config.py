@@ -38,7 +38,7 @@ def test_a_missing_package_header_is_named_with_the_fix(conf):
 
 # What each preset trains on: a GPU preset that fell back to the CPU default trained there without a word.
 TRAINERS = {"cpu": ("cpu", "32"), "smoke": ("cpu", "32"), "gpu": ("auto", "bf16")}
-EXPERIMENTS = {"smoke": "smoke", "ablation": "cpu", "recipe": "cpu", "shapes": "cpu", "variance": "cpu", "paper": "gpu"}
+EXPERIMENTS = {"smoke": "smoke", "ablation": "cpu", "recipe": "cpu", "shapes": "cpu", "paper": "gpu"}
 
 
 def test_every_trainer_preset_names_its_device_and_precision():

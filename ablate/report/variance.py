@@ -2,11 +2,12 @@
 
 Every claim is a t-test across seeds, so the between-seed SD of its paired effect is the price of its answer:
 halving it quarters the seeds. The levers are recipe files (conf/recipe/: `sequential_init` turns common random
-numbers off, `average_last` averages the last steps' weights; `default` is the ablation's configuration), swept by
-`experiment=variance`. Per lever: each effect's mean, its per-seed SD, the seeds 80 % power would need at that SD,
-the part of the per-seed variance that the test scenes' sampling explains (the mean within-run variance of the
-per-scene differences over the scenes: more test scenes can remove at most that part) and each variant's ADE
-(a lever that costs ADE is not adopted)."""
+numbers off, `average_last` averages the last steps' weights; the bare variants are the ablation's configuration),
+and the study is a claims file (conf/claims/variance.yaml: each effect under each lever) run by `ablate-decide`.
+Per lever: each effect's mean, its per-seed SD, the seeds 80 % power would need at that SD, the part of the
+per-seed variance that the test scenes' sampling explains (the mean within-run variance of the per-scene
+differences over the scenes: more test scenes can remove at most that part) and each variant's ADE (a lever that
+costs ADE is not adopted)."""
 
 from __future__ import annotations
 
@@ -15,23 +16,17 @@ import math
 import numpy as np
 
 from ablate.report.bundle import Bundle
-from ablate.report.claims import Claim, _aligned, paired_effects, seeds_needed
-
-EFFECTS = (Claim("B − A in ADE", "ade", "B", "A", "greater"), Claim("E − D in S/log l", "entropy_norm", "E", "D", "less"))
-SESOI = {"ade": 0.02, "entropy_norm": 0.05}
+from ablate.report.claims import Claim, ClaimsConfig, _aligned, paired_effects, seeds_needed
 
 
-def arm(r: dict) -> str:
-    return r.get("choices", {}).get("recipe", "default")
+def lever(label: str) -> str:
+    """A row's lever: what its label changes from the variant's preset ("B · recipe=average_last" -> "average_last")."""
+    _, _, rest = label.partition(" · ")
+    return " ".join(p.partition("=")[2] if p.startswith("recipe=") else p for p in rest.split()) or "default"
 
 
-def split(b: Bundle) -> dict[str, Bundle]:
-    """One bundle per lever (the runs' recipe choice; runs from before it was tagged are the default's)."""
-    out: dict[str, Bundle] = {}
-    for r in b.runs:
-        part = out.setdefault(arm(r), Bundle())
-        part.add([r], {r["config_hash"]: b.samples[r["config_hash"]]} if r["config_hash"] in b.samples else {})
-    return out
+def effect(c: Claim) -> str:
+    return f"{c.a.partition(' · ')[0]} − {c.b.partition(' · ')[0]} in {'S/log l' if c.metric == 'entropy_norm' else c.metric.upper()}"
 
 
 def scene_variance(runs, c: Claim, kinds) -> float:
@@ -48,33 +43,30 @@ def scene_variance(runs, c: Claim, kinds) -> float:
     return float(np.mean(out)) if out else float("nan")
 
 
-def table(b: Bundle) -> str:
+def table(b: Bundle, cfg: ClaimsConfig) -> str:
+    """One row per claim of the variance study (conf/claims/variance.yaml), levers in the file's order."""
     from ablate.world import KINDS
 
-    arms = split(b)
-    order = ["default"] + sorted(set(arms) - {"default"})
+    runs = b.by_label()
     out = ["| lever | effect | seeds | mean | per-seed SD | SD / default's | seeds for 80 % (α 0.05) | scenes' share of the "
            "variance | ADE of A, B, D, E (m) |", "|---|---|---|---|---|---|---|---|---|"]
     base: dict[str, float] = {}
-    for name in order:
-        if name not in arms:
+    for c in cfg.claims:
+        name, what = lever(c.a), effect(c)
+        rows = {v: next((k for k in runs if k.partition(" · ")[0] == v and lever(k) == name), None) for v in "ABDE"}
+        ade = [np.mean([float(x["ade"].mean()) for x in runs[k].values()]) if k else float("nan") for k in rows.values()]
+        ades = ", ".join("–" if math.isnan(a) else f"{a:.3f}" for a in ade)
+        seeds, per_seed, _ = paired_effects(runs, c, KINDS)
+        if len(per_seed) < 2:
+            out.append(f"| {name} | {what} | {len(per_seed)} | – | – | – | – | – | {ades} |")
             continue
-        runs = arms[name].by_label()
-        ade = {v: np.mean([float(x["ade"].mean()) for x in runs.get(v, {}).values()]) if runs.get(v) else float("nan")
-               for v in "ABDE"}
-        for c in EFFECTS:
-            seeds, per_seed, _ = paired_effects(runs, c, KINDS)
-            if len(per_seed) < 2:
-                out.append(f"| {name} | {c.claim} | {len(per_seed)} | – | – | – | – | – | – |")
-                continue
-            sd, mean = float(np.std(per_seed, ddof=1)), float(np.mean(per_seed))
-            if name == "default":
-                base[c.claim] = sd
-            ratio = sd / base[c.claim] if base.get(c.claim) else float("nan")
-            share = scene_variance(runs, c, KINDS) / sd**2 if sd > 0 else float("nan")
-            need = seeds_needed(c, per_seed, SESOI[c.metric], 0.05)
-            out.append(f"| {name} | {c.claim} | {len(seeds)} | {mean:+.4f} | {sd:.4f} | "
-                       f"{'–' if math.isnan(ratio) else f'{ratio:.2f}'} | {need if need is not None else '–'} | "
-                       f"{'–' if math.isnan(share) else f'{share:.2f}'} | "
-                       + ", ".join("–" if math.isnan(ade[v]) else f"{ade[v]:.3f}" for v in "ABDE") + " |")
+        sd, mean = float(np.std(per_seed, ddof=1)), float(np.mean(per_seed))
+        if name == "default":
+            base[what] = sd
+        ratio = sd / base[what] if base.get(what) else float("nan")
+        share = scene_variance(runs, c, KINDS) / sd**2 if sd > 0 else float("nan")
+        sesoi = cfg.sesoi[c.metric].value if c.metric in cfg.sesoi else None
+        need = seeds_needed(c, per_seed, sesoi, cfg.alpha)
+        out.append(f"| {name} | {what} | {len(seeds)} | {mean:+.4f} | {sd:.4f} | {'–' if math.isnan(ratio) else f'{ratio:.2f}'} | "
+                   f"{need if need is not None else '–'} | {'–' if math.isnan(share) else f'{share:.2f}'} | {ades} |")
     return "\n".join(out)

@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from ablate.config import label_overrides
 from ablate.report.bundle import Bundle, export, load, save, study_note
 from ablate.report.claims import ClaimsConfig, Result, load_config, markdown
 
@@ -130,14 +131,18 @@ def evaluate(b: Bundle) -> list[Result] | None:
 
 
 def _train(s: Settings, jobs: dict[str, list[int]]) -> int:
-    """One `ablate-train -m` per set of seeds (the configurations sharing it), slowest first."""
-    groups: dict[tuple[int, ...], list[str]] = {}
-    for v, want in jobs.items():
-        groups.setdefault(tuple(want), []).append(v)
+    """One `ablate-train -m` per set of seeds and row settings (the variants sharing them), in the claims' order.
+    A row's own settings (`B · recipe=sequential_init`) go in as one-value sweeps, `choice(...)`, so that its runs
+    are labelled as the row (a sweep's labels name what it sweeps)."""
+    groups: dict[tuple[tuple[int, ...], tuple[str, ...]], list[str]] = {}
+    for label, want in jobs.items():
+        variant, *rest = label_overrides(label)
+        groups.setdefault((tuple(want), tuple(rest)), []).append(variant.partition("=")[2])
     rc = 0
-    for group, vs in groups.items():
-        cmd = [sys.executable, "-m", "ablate.train", "-m", *s.overrides, f"variant={','.join(sorted(vs, reverse=True))}",
-               f"seed={','.join(map(str, group))}", f"tracking.root={s.root}"]
+    for (seeds, settings), vs in groups.items():
+        row = [f"{k}=choice({v})" for k, _, v in (o.partition("=") for o in settings)]
+        cmd = [sys.executable, "-m", "ablate.train", "-m", *s.overrides, *row,
+               f"variant={','.join(sorted(vs, reverse=True))}", f"seed={','.join(map(str, seeds))}", f"tracking.root={s.root}"]
         print("ablate-decide: ablate-train " + " ".join(cmd[3:]), flush=True)
         rc = max(rc, subprocess.call(cmd))
     return rc

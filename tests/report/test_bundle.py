@@ -5,7 +5,8 @@ import pytest
 
 from ablate.report import variance
 from ablate.report.bundle import Bundle, load, save
-from ablate.report.render import claims, render
+from ablate.report.claims import load_config
+from ablate.report.render import CLAIMS, claims, render
 from ablate.report.table import build
 
 SCENES = np.arange(100, 140)
@@ -92,10 +93,19 @@ def test_a_damaged_bundle_is_refused_in_one_line(tmp_path):
 
 
 def test_the_variance_table_has_a_row_per_lever_and_effect():
-    text = variance.table(synthetic(recipes=("default", "sequential_init")))
-    rows = [ln for ln in text.splitlines()[2:]]
-    assert [r.split(" | ")[0].strip("| ") for r in rows] == ["default", "default", "sequential_init", "sequential_init"]
-    assert rows[0].split(" | ")[5] == "1.00"  # the default's SD against itself
+    """conf/claims/variance.yaml's rows, over a bundle whose lever runs carry their row labels."""
+    b = synthetic(recipes=("default", "sequential_init"))
+    for r in b.runs:
+        if r["choices"]["recipe"] != "default":
+            r["label"] = f"{r['variant']} · recipe={r['choices']['recipe']}"
+    text = variance.table(b, load_config(CLAIMS.parent / "variance.yaml"))
+    rows = [ln.split(" | ") for ln in text.splitlines()[2:]]
+    assert [(r[0].strip("| "), r[1]) for r in rows] == [
+        ("default", "B − A in ADE"), ("default", "E − D in S/log l"), ("sequential_init", "B − A in ADE"),
+        ("sequential_init", "E − D in S/log l"), ("average_last", "B − A in ADE"), ("average_last", "E − D in S/log l")]
+    assert rows[0][5] == rows[1][5] == "1.00"  # the default's SD against itself
+    assert rows[2][2] == "4" and rows[2][5] != "1.00"  # the lever's own runs, against the default's SD
+    assert rows[4][2] == "0" and rows[4][3] == "–"  # a lever not yet trained reads as such
 
 
 def test_runs_of_two_versions_of_the_code_are_shown_and_not_paired_unless_told():

@@ -1,6 +1,7 @@
 """`ablate-decide`: rounds of seeds until the claims are decided, a bundle that survives kill -9, claims from the
 bundle identical to the claims from the store."""
 
+import itertools
 import json
 import os
 import signal
@@ -8,9 +9,12 @@ from pathlib import Path
 
 import pytest
 
+from ablate.config import ConfigError, label_overrides, run_label
+from ablate.preflight import expand
 from ablate.report.bundle import export, load, save
 from ablate.report.claims import markdown
 from ablate.report.render import claims
+from ablate.sweep import decide
 from ablate.sweep.decide import StudyError, parse
 from ablate.tracking import TrackingConfig, open_store, sweeps
 from helpers.process import Running
@@ -43,6 +47,24 @@ def test_the_study_refuses_what_it_chooses_itself_and_bad_settings():
         parse(["experiment=ablation", "seed=0,1"])
     with pytest.raises(StudyError, match="not a number"):
         parse(["experiment=ablation", "max_seeds=many"])
+
+
+def test_a_row_label_trains_runs_labelled_as_that_row(monkeypatch):
+    """A claim's side may be a row of its own (`B · recipe=sequential_init`): the study's ablate-train call gives its
+    runs that label, as the sweep's jobs compute it (run_label over the job's overrides and the swept keys)."""
+    calls: list[list[str]] = []
+    monkeypatch.setattr(decide.subprocess, "call", lambda cmd: calls.append(cmd) or 0)
+    decide._train(parse(["experiment=ablation"]), {"B · recipe=sequential_init": [0, 1], "A · recipe=sequential_init": [0, 1],
+                                                   "B": [2], "B · attention=atrous": [2]})
+    got = []
+    for cmd in calls:
+        fixed, _, swept = expand(cmd[3:])
+        keys = {v[0].partition("=")[0] for v in swept} | {"variant", "seed"}  # and experiment=ablation's params
+        got.append(sorted({run_label([*fixed, *job], keys)[0] for job in itertools.product(*swept)}))
+    assert got == [["A · recipe=sequential_init", "B · recipe=sequential_init"], ["B"], ["B · attention=atrous"]]
+    assert label_overrides("F · attention=atrous trainer.steps=5") == ["variant=F", "model/attention=atrous", "trainer.steps=5"]
+    with pytest.raises(ConfigError, match="not key=value"):
+        label_overrides("B · atrous")
 
 
 @pytest.mark.slow

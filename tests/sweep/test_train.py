@@ -14,7 +14,7 @@ from ablate.report.table import collect
 from helpers.train import TINY, children, store, train
 
 
-@pytest.mark.parametrize("name", ["smoke", "ablation", "paper", "recipe", "shapes", "variance"])
+@pytest.mark.parametrize("name", ["smoke", "ablation", "paper", "recipe", "shapes"])
 def test_every_experiment_composes_and_changes_what_it_says(name):
     """Each preset composes, is a sweep, and is not the plain default: what it says it changes, it changes."""
     from omegaconf import OmegaConf
@@ -27,7 +27,7 @@ def test_every_experiment_composes_and_changes_what_it_says(name):
     assert OmegaConf.select(header, "hydra.mode", default=None) == "MULTIRUN" or "ablation" in str(header.get("defaults"))
     if name == "paper":
         assert cfg.raster.size_px == 400 and cfg.model.feature_net.out_channels == 128
-    if name in ("ablation", "variance"):
+    if name == "ablation":
         assert cfg.trainer.steps == 1000 and cfg.closed_loop.enabled
 
 
