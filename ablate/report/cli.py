@@ -16,7 +16,7 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(prog="ablate-report", description="The comparison table of a sweep.")
     ap.add_argument("--parent", action="append", help="the sweep's parent run id (default: the latest sweep); "
-                    "--recipe and --shapes take several")
+                    "--recipe, --shapes and --export-bundle take several")
     ap.add_argument("--experiment", default="ablate")
     ap.add_argument("--root", default="runs", help="tracking.root of the sweep")
     ap.add_argument("--uri", default=None, help="tracking.uri, when the sweep logged to a server")
@@ -69,9 +69,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.export_bundle:
             from ablate.report.bundle import export, save
 
-            b = export(store, [parent])
+            b = export(store, parents or [parent])
             save(b, Path(args.export_bundle))
-            print(f"written: {args.export_bundle}/ ({len(b.runs)} runs of sweep {parent})")
+            print(f"written: {args.export_bundle}/ ({len(b.runs)} runs of sweep {', '.join(parents or [parent])})")
             return 0
         rep = write_report(store, parent, Path(args.root) / "reports", html=args.html, names=args.columns)
     except (TrackingError, ValueError) as err:

@@ -226,6 +226,27 @@ def test_the_shapes_table_groups_by_shape_shows_the_seeds_range_and_the_steps_ea
     assert "stride 4 instead of 8" in rows[1][1]  # what it changes: the shape file's own comment
 
 
+def test_a_bundle_exported_from_two_sweeps_holds_the_runs_of_both(tmp_path):
+    """`ablate-report --export-bundle FOLDER --parent X --parent Y`: every parent's runs, not the first's alone."""
+    from ablate.report.bundle import load
+    from ablate.report.cli import main
+    from ablate.tracking import TrackingConfig, end_run, job_run, open_store, start_parent
+
+    store = open_store(TrackingConfig(root=str(tmp_path)))
+    parents = []
+    for variants, seed in (("BC", 0), ("B", 1)):
+        parent = start_parent(store, "attention", {})
+        for v in variants:
+            tags = {"ablate.variant": v, "ablate.seed": str(seed), "ablate.config_hash": f"{v}{seed}", "ablate.config_key": v}
+            with job_run(store, f"{v}-seed{seed}", tags, parent) as run:
+                run.log_metrics({"test.ade": 0.2}, 1)
+        end_run(store, parent)
+        parents.append(parent)
+    assert main(["--root", str(tmp_path), "--export-bundle", str(tmp_path / "b"), "--parent", parents[0],
+                 "--parent", parents[1]]) == 0
+    assert sorted((r["variant"], r["seed"]) for r in load(tmp_path / "b").runs) == [("B", 0), ("B", 1), ("C", 0)]
+
+
 def test_open_loop_against_closed_loop_is_a_rank_correlation_with_its_interval():
     """Across the runs: validation ADE against the closed-loop score. A planted monotone relation gives rho = -1
     (and an interval that cannot cross 0); a run without both metrics does not count; too few runs, no line."""
