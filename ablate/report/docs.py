@@ -73,7 +73,7 @@ def _results(bundle, path: Path, source: str, store) -> int:
     from ablate.report.table import build, slug
 
     rep = render(build(bundle.runs), bundle)
-    figs = path.parent / "results"
+    figs = path.parent / path.stem  # docs/results.md's figures in docs/results/, another document's beside it
     figs.mkdir(parents=True, exist_ok=True)
     for old in figs.glob("*.png"):
         old.unlink()
@@ -84,7 +84,7 @@ def _results(bundle, path: Path, source: str, store) -> int:
         for v, folder in sorted(_panels(store, rep, Path(tmp)).items()):
             if (folder / "gallery.png").exists():
                 shutil.copy(folder / "gallery.png", figs / f"panel-{slug(v)}.png")
-                panels.append(f"**{v}**\n\n![panel of {v}](results/panel-{slug(v)}.png)")
+                panels.append(f"**{v}**\n\n![panel of {v}]({path.stem}/panel-{slug(v)}.png)")
     finished = bundle.finished()
     hashes = sorted({r["config_hash"] for r in finished})
     commits = sorted({r["commit"][:12] + ("-dirty" if r["commit"].endswith("-dirty") else "") for r in finished})
@@ -103,7 +103,7 @@ def _results(bundle, path: Path, source: str, store) -> int:
         *[f"- {c.claim}: “{c.paper}”" for c in primary], "",
         "The smallest effects of interest (conf/claims/paper.yaml), fixed before the study:", "", sesoi_table(cfg), "",
         "## The table (test split)", "", rep.markdown.split("\n\nclaims of the paper")[0], "",
-        "## Fig. 6", "", "![Fig. 6](results/fig6.png)", "",
+        "## Fig. 6", "", f"![Fig. 6]({path.stem}/fig6.png)", "",
         "## Panel overlays (the same scenes for every variant)", "",
         *(["White: the 50 % and 90 % attention-mass contours; cyan: the expert's true cause; green: the expert's plan; "
            "red: the model's.", "", *panels] if panels else

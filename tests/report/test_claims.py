@@ -124,12 +124,17 @@ def test_paired_effects_names_the_right_seeds_and_refuses_an_unknown_metric():
 
 
 @pytest.mark.parametrize("path", sorted(CLAIMS.parent.glob("*.yaml")), ids=lambda p: p.name)
-def test_the_shipped_claims_load_in_two_families_with_sesois_and_name_real_variants(path):
+def test_the_shipped_claims_load_in_two_families_with_sesois_and_name_real_rows(path):
+    from ablate.config import label_overrides, load
+
     cfg = load_config(path)
-    assert len(cfg.claims) >= 15 and cfg.min_seeds >= 3
-    assert {c.a for c in cfg.claims} | {c.b for c in cfg.claims} <= set("ABCDEF")
+    assert cfg.claims and cfg.min_seeds >= 3
+    for side in {c.a for c in cfg.claims} | {c.b for c in cfg.claims}:  # a variant, or a row whose settings compose
+        assert load(label_overrides(side)).seed == 0, side
     fam = cfg.families()
-    assert 1 <= len(fam["primary"]) <= 6 and all(c.paper for c in fam["primary"])
+    assert len(fam.get("primary", [])) <= 6 and all(c.paper for c in fam.get("primary", []))
+    if path.name != "variance.yaml":  # the paper's claims (and a later study's on top): every one of its 13, and ours
+        assert len(cfg.claims) >= 15 and 1 <= len(fam["primary"])
     assert all(v.reason and v.value > 0 for v in cfg.sesoi.values())
     assert all(c.metric in cfg.sesoi for c in cfg.claims if c.kind != "noninferior")
     # every metric a shipped claim names is one the evaluation keeps (a misspelt one would raise in paired_effects)
