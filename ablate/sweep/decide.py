@@ -86,7 +86,8 @@ def parse(argv: list[str]) -> Settings:
 
 
 def labels(cfg: ClaimsConfig) -> list[str]:
-    return sorted({c.a for c in cfg.claims} | {c.b for c in cfg.claims})
+    """The configurations the claims compare, in the order the claims first name them."""
+    return list(dict.fromkeys(v for c in cfg.claims for v in (c.a, c.b)))
 
 
 def plan_round(results: list[Result] | None, have: dict[str, list[int]], cfg: ClaimsConfig, max_seeds: int,
@@ -131,9 +132,10 @@ def evaluate(b: Bundle) -> list[Result] | None:
 
 
 def _train(s: Settings, jobs: dict[str, list[int]]) -> int:
-    """One `ablate-train -m` per set of seeds and row settings (the variants sharing them), in the claims' order.
-    A row's own settings (`B · recipe=sequential_init`) go in as one-value sweeps, `choice(...)`, so that its runs
-    are labelled as the row (a sweep's labels name what it sweeps)."""
+    """One `ablate-train -m` per set of seeds and row settings (the variants sharing them), the variants in the
+    order the claims name them (jobs' order): a round cut short keeps whole comparisons of the first claims, the
+    primary family's. A row's own settings (`B · recipe=sequential_init`) go in as one-value sweeps, `choice(...)`,
+    so that its runs are labelled as the row (a sweep's labels name what it sweeps)."""
     groups: dict[tuple[tuple[int, ...], tuple[str, ...]], list[str]] = {}
     for label, want in jobs.items():
         variant, *rest = label_overrides(label)
@@ -142,7 +144,7 @@ def _train(s: Settings, jobs: dict[str, list[int]]) -> int:
     for (seeds, settings), vs in groups.items():
         row = [f"{k}=choice({v})" for k, _, v in (o.partition("=") for o in settings)]
         cmd = [sys.executable, "-m", "ablate.train", "-m", *s.overrides, *row,
-               f"variant={','.join(sorted(vs, reverse=True))}", f"seed={','.join(map(str, seeds))}", f"tracking.root={s.root}"]
+               f"variant={','.join(vs)}", f"seed={','.join(map(str, seeds))}", f"tracking.root={s.root}"]
         print("ablate-decide: ablate-train " + " ".join(cmd[3:]), flush=True)
         rc = max(rc, subprocess.call(cmd))
     return rc

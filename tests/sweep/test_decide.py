@@ -12,13 +12,15 @@ import pytest
 from ablate.config import ConfigError, label_overrides, run_label
 from ablate.preflight import expand
 from ablate.report.bundle import export, load, save
-from ablate.report.claims import markdown
+from ablate.report.claims import load_config, markdown
 from ablate.report.render import claims
 from ablate.sweep import decide
 from ablate.sweep.decide import StudyError, parse
 from ablate.tracking import TrackingConfig, open_store, sweeps
 from helpers.process import Running
 from helpers.train import TINY
+
+ROOT = Path(__file__).resolve().parents[2]
 
 # cv_ade is constant velocity's, the same for every variant: its claim stays undecided, so the study runs to
 # max_seeds whatever the tiny models' ADE says
@@ -62,6 +64,10 @@ def test_a_row_label_trains_runs_labelled_as_that_row(monkeypatch):
         keys = {v[0].partition("=")[0] for v in swept} | {"variant", "seed"}  # and experiment=ablation's params
         got.append(sorted({run_label([*fixed, *job], keys)[0] for job in itertools.product(*swept)}))
     assert got == [["A · recipe=sequential_init", "B · recipe=sequential_init"], ["B"], ["B · attention=atrous"]]
+    assert [c[c.index("-m") + 1:] for c in calls][0][-3] == "variant=B,A"  # in the order the claims name them
+    cfg = load_config(ROOT / "conf" / "claims" / "variance.yaml")  # and a first round plans them in that order
+    assert list(decide.plan_round(None, {}, cfg, 6, 6)) == ["B", "A", "E", "D", *(f"{v} · recipe={r}" for r in (
+        "sequential_init", "average_last") for v in "BAED")]
     assert label_overrides("F · attention=atrous trainer.steps=5") == ["variant=F", "model/attention=atrous", "trainer.steps=5"]
     with pytest.raises(ConfigError, match="not key=value"):
         label_overrides("B · atrous")
