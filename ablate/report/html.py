@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from ablate import tracking
-from ablate.report.table import METRICS, Report, best, by_kind, cell, closed_loop, diagnostics, pick, seeds
+from ablate.report.table import METRICS, Report, best, by_kind, cell, closed_loop, diagnostics, explains, pick, seeds
 
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 1.5em; color: #222; }
@@ -241,6 +241,8 @@ def write_html(store, rep: Report, parent_id: str, out: Path) -> Path:
             markdown_html(diagnostics(rep)) if rep.diagnostics else "<p class='note'>no diagnostics.</p>",
             "<h2>Per scenario kind: ADE / CV, and attention on the true cause (lift (hit rate))</h2>",
             markdown_html(by_kind(rep)) if rep.kinds else "<p class='note'>no per-kind metrics.</p>",
+            "<h2>Attention that explains: faithfulness, the sanity check, trivial maps, seeds</h2>"
+            + markdown_html(explained) if (explained := explains(rep)) else "",
             markdown_html(rep.stability) if rep.stability else "",
             "<h2>Closed loop: each configuration drives the test scenes, the world reacts</h2>",
             markdown_html(closed_loop(rep)) if rep.closed else "<p class='note'>no closed-loop drives (closed_loop.enabled).</p>",

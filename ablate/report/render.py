@@ -22,6 +22,7 @@ from ablate.report.table import (
     collect,
     columns,
     diagnostics,
+    explains,
     from_logs,
     label_of,
     pick,
@@ -49,6 +50,8 @@ def markdown(rep: Report, names=None) -> str:
         text += "\n\n" + diagnostics(rep)
     if rep.kinds:
         text += "\n\n" + by_kind(rep)
+    if explained := explains(rep):
+        text += "\n\n" + explained
     if rep.stability:
         text += "\n\n" + rep.stability
     if rep.closed:

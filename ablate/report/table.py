@@ -313,6 +313,31 @@ def diagnostics(rep: Report) -> str:
     return "\n".join(out)
 
 
+# does the attention explain the model (ablate/interpret/faithful.py)? beside the seeds' spread (render.stability)
+EXPLAINS = ("test.faithfulness_m", "test.sanity_rho", "test.sanity_pass", "test.cause_lift_over_baseline")
+
+
+def explains(rep: Report) -> str:
+    """Per configuration with an attention map: faithfulness by deletion, the model-randomisation sanity check and
+    the lift over the better trivial map, mean ± std over seeds. "" where no row has any of them."""
+    from ablate.interpret.faithful import SANITY_MAX_RHO
+
+    rows = [v for v in sorted(rep.rows) if any(rep.rows[v][k].n for k in EXPLAINS)]
+    if not rows:
+        return ""
+    out = ["attention that explains, test split: faithfulness (m): the plan's change when the element under the "
+           "attention's peak is deleted by re-simulation, minus the change for an unattended element of the same kind "
+           "(0: the map points at nothing the plan uses); sanity ρ: the rank correlation of the trained model's maps with "
+           "those of the same model, its weights re-initialised from the top down, every layer group random (near 1: "
+           "the map does not depend on what was learnt); passed: the share of runs with that ρ below "
+           f"{SANITY_MAX_RHO}; lift over trivial: the lift over the better of a uniform map "
+           "and the road ahead (1: no better than a map that knows nothing)", "",
+           "| configuration | n | " + " | ".join(METRICS[k][0] for k in EXPLAINS) + " |", "|---|---|" + "---|" * len(EXPLAINS)]
+    for v in rows:
+        out.append(f"| {v} | {seeds(rep, v)} | " + " | ".join(cell(rep, v, k, delta=False) for k in EXPLAINS) + " |")
+    return "\n".join(out)
+
+
 def by_kind(rep: Report) -> str:
     """Per scenario kind: ADE against constant velocity, and attention on the true cause: lift (hit rate)."""
     kinds = kind_names(rep)

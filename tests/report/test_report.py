@@ -18,6 +18,7 @@ from ablate.report.table import (
     closed_loop,
     collect,
     diagnostics,
+    explains,
     t95,
 )
 
@@ -48,6 +49,18 @@ def test_diagnostics_and_per_kind_tables():
     assert "| F | 4.00 (0.50) | 2.00 (0.25) |" in kinds  # nonroad last
     assert "| *road ahead (a trivial map)* | 5.00 (0.75) | – |" in kinds  # on cruise scenes it beats F's attention
     assert kinds.split("lift over the better trivial map")[1].count("| F | 0.80 | 1.50 |") == 1
+
+
+def test_attention_that_explains_is_a_table_of_the_rows_with_a_map():
+    """The four measures of issue 'attention that explains', per configuration that has them (A has no map)."""
+    rep = report()
+    rep.rows["F"] |= {"test.faithfulness_m": Cell([0.12, 0.10]), "test.sanity_rho": Cell([0.2, 0.3]),
+                      "test.sanity_pass": Cell([1.0, 1.0]), "test.cause_lift_over_baseline": Cell([1.5, 2.5])}
+    text = explains(rep)
+    rows = [ln for ln in text.splitlines() if ln.startswith("| ") and not ln.startswith("| configuration")]
+    assert rows == ["| F | 3 | 0.110 ± 0.014 | 0.250 ± 0.071 | 1.000 ± 0.000 | 2.000 ± 0.707 |"]
+    assert "faithfulness (m)" in text and explains(report()) == ""
+    assert text in markdown(rep) and text not in markdown(report())
 
 
 def test_t95_is_students():
