@@ -1,7 +1,11 @@
-"""The committed study: docs/results.md's claims table is what its committed bundle computes, to the last digit
-(`ablate-report --bundle docs/results/study --results docs/results.md` reproduces it)."""
+"""The committed results documents are what their committed bundles compute, to the last digit:
+`ablate-report --bundle docs/results/study --results docs/results.md` (the study) and
+`ablate-report --bundle docs/results/attention --results docs/attention.md` (attention that explains, at a later
+commit) reproduce their claims and their tables."""
 
 from pathlib import Path
+
+import pytest
 
 from ablate.report.bundle import load
 from ablate.report.docs import write_results_bundle
@@ -9,13 +13,16 @@ from ablate.report.docs import write_results_bundle
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def claims_rows(text: str) -> list[str]:
-    return [ln for ln in text.splitlines() if ln.startswith(("| primary |", "| secondary |"))]
+def table_rows(text: str) -> list[str]:
+    """The claims' rows and every table row of a configuration (the figures a reader would quote)."""
+    return [ln for ln in text.splitlines() if ln.startswith(("| primary |", "| secondary |", "| A |", "| B |", "| C |",
+                                                             "| D |", "| E |", "| F |"))]
 
 
-def test_the_committed_results_are_what_their_bundle_computes(tmp_path):
-    folder = ROOT / "docs" / "results" / "study"
-    committed = claims_rows((ROOT / "docs" / "results.md").read_text())
-    assert committed, "docs/results.md has no claims table"
-    assert write_results_bundle(load(folder), folder, tmp_path / "results.md", None) == 0
-    assert claims_rows((tmp_path / "results.md").read_text()) == committed
+@pytest.mark.parametrize(("doc", "bundle"), [("results.md", "study"), ("attention.md", "attention")])
+def test_the_committed_results_are_what_their_bundle_computes(tmp_path, doc, bundle):
+    folder = ROOT / "docs" / "results" / bundle
+    committed = table_rows((ROOT / "docs" / doc).read_text())
+    assert any(ln.startswith("| primary |") for ln in committed), f"docs/{doc} has no claims table"
+    assert write_results_bundle(load(folder), folder, tmp_path / doc, None) == 0
+    assert table_rows((tmp_path / doc).read_text()) == committed
