@@ -108,6 +108,22 @@ def test_the_variance_table_has_a_row_per_lever_and_effect():
     assert rows[4][2] == "0" and rows[4][3] == "–"  # a lever not yet trained reads as such
 
 
+def test_the_variance_document_says_which_levers_are_still_to_be_trained(tmp_path):
+    """`ablate-report --variance`: a study under way says that its empty rows are to come and how; a whole one not."""
+    from ablate.report.cli import main
+
+    for recipes, unfinished in ((("default",), True), (("default", "sequential_init", "average_last"), False)):
+        b = synthetic(recipes=recipes)
+        for r in b.runs:
+            if r["choices"]["recipe"] != "default":
+                r["label"] = f"{r['variant']} · recipe={r['choices']['recipe']}"
+        save(b, tmp_path / "b")
+        assert main(["--variance", str(tmp_path / "variance.md"), "--bundle", str(tmp_path / "b")]) == 0
+        text = (tmp_path / "variance.md").read_text()
+        assert "claims=conf/claims/variance.yaml bundle=" in text and text.count("| default |") == 2
+        assert ("still to be trained" in text) == unfinished
+
+
 def test_runs_of_two_versions_of_the_code_are_shown_and_not_paired_unless_told():
     b = synthetic(seeds=range(3))
     for r in b.runs:
