@@ -254,19 +254,3 @@ def run_label(overrides: list[str] | tuple[str, ...], varying: set[str] | None =
         return variant, variant
     return f"{variant} · {' '.join(long)}", "·".join([variant, *short])
 
-
-def label_overrides(label: str) -> list[str]:
-    """The overrides that train a row `label` (run_label's inverse): "B · attention=atrous trainer.steps=500" ->
-    ["variant=B", "model/attention=atrous", "trainer.steps=500"]. A group is named by its last name in a label."""
-    variant, _, rest = label.partition(" · ")
-    groups = {p.relative_to(CONF_DIR).as_posix() for p in CONF_DIR.rglob("*") if p.is_dir() and any(p.glob("*.yaml"))}
-    out = [f"variant={variant.strip()}"]
-    for part in rest.split():
-        k, eq, v = part.partition("=")
-        if not eq:
-            raise ConfigError(f"row label {label!r}: {part!r} is not key=value; a label reads `B · attention=atrous`")
-        full = sorted(g for g in groups if g == k or g.rsplit("/", 1)[-1] == k)
-        if len(full) > 1:
-            raise ConfigError(f"row label {label!r}: {k} names the groups {', '.join(full)}; name one in full")
-        out.append(f"{full[0] if full else k}={v}")
-    return out

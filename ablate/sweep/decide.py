@@ -25,7 +25,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ablate.config import label_overrides
+from ablate.config import CONF_DIR, ConfigError
 from ablate.report.bundle import Bundle, export, load, save, study_note
 from ablate.report.claims import ClaimsConfig, Result, load_config, markdown
 
@@ -83,6 +83,23 @@ def parse(argv: list[str]) -> Settings:
     if s.seeds_per_round < 1 or s.max_seeds < 2 or s.budget_min <= 0 or s.save_every_s <= 0:
         raise StudyError("seeds_per_round must be >= 1, max_seeds >= 2, budget_min > 0 and save_every_s > 0")
     return s
+
+
+def label_overrides(label: str) -> list[str]:
+    """The overrides that train a row `label` (run_label's inverse): "B · attention=atrous trainer.steps=500" ->
+    ["variant=B", "model/attention=atrous", "trainer.steps=500"]. A group is named by its last name in a label."""
+    variant, _, rest = label.partition(" · ")
+    groups = {p.relative_to(CONF_DIR).as_posix() for p in CONF_DIR.rglob("*") if p.is_dir() and any(p.glob("*.yaml"))}
+    out = [f"variant={variant.strip()}"]
+    for part in rest.split():
+        k, eq, v = part.partition("=")
+        if not eq:
+            raise ConfigError(f"row label {label!r}: {part!r} is not key=value; a label reads `B · attention=atrous`")
+        full = sorted(g for g in groups if g == k or g.rsplit("/", 1)[-1] == k)
+        if len(full) > 1:
+            raise ConfigError(f"row label {label!r}: {k} names the groups {', '.join(full)}; name one in full")
+        out.append(f"{full[0] if full else k}={v}")
+    return out
 
 
 def labels(cfg: ClaimsConfig) -> list[str]:

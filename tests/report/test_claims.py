@@ -125,7 +125,8 @@ def test_paired_effects_names_the_right_seeds_and_refuses_an_unknown_metric():
 
 @pytest.mark.parametrize("path", sorted(CLAIMS.parent.glob("*.yaml")), ids=lambda p: p.name)
 def test_the_shipped_claims_load_in_two_families_with_sesois_and_name_real_rows(path):
-    from ablate.config import label_overrides, load
+    from ablate.config import load
+    from ablate.sweep.decide import label_overrides
 
     cfg = load_config(path)
     assert cfg.claims and cfg.min_seeds >= 3

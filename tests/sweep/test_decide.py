@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from ablate.config import ConfigError, label_overrides, run_label
+from ablate.config import ConfigError, run_label
 from ablate.preflight import expand
 from ablate.report.bundle import export, load, save
 from ablate.report.claims import load_config, markdown
@@ -68,9 +68,9 @@ def test_a_row_label_trains_runs_labelled_as_that_row(monkeypatch):
     cfg = load_config(ROOT / "conf" / "claims" / "variance.yaml")  # and a first round plans them in that order
     assert list(decide.plan_round(None, {}, cfg, 6, 6)) == ["B", "A", "E", "D", *(f"{v} · recipe={r}" for r in (
         "sequential_init", "average_last") for v in "BAED")]
-    assert label_overrides("F · attention=atrous trainer.steps=5") == ["variant=F", "model/attention=atrous", "trainer.steps=5"]
+    assert decide.label_overrides("F · attention=atrous trainer.steps=5") == ["variant=F", "model/attention=atrous", "trainer.steps=5"]
     with pytest.raises(ConfigError, match="not key=value"):
-        label_overrides("B · atrous")
+        decide.label_overrides("B · atrous")
 
 
 @pytest.mark.slow
