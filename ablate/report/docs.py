@@ -108,6 +108,7 @@ def _results(bundle, path: Path, source: str, store) -> int:
         *(["White: the 50 % and 90 % attention-mass contours; cyan: the expert's true cause; green: the expert's plan; "
            "red: the model's.", "", *panels] if panels else
           ["Not in this document: the runs' artifacts were not in the store it was generated with."]), "",
+        *_attention(rep, path),
         "## The recipe", "",
         "The recipe's own ablation is in [recipe.md](recipe.md)." if recipe.exists() else "No recipe table yet.",
         *(["", "The model and batch shapes, at equal wall time, are in [shapes.md](shapes.md)."]
@@ -116,6 +117,30 @@ def _results(bundle, path: Path, source: str, store) -> int:
     path.write_text("\n".join(lines))
     print(f"written: {path} and {figs}/")
     return 0
+
+
+ATTENTION = Path("results") / "attention"  # beside a results document: the bundle of runs that log attention's measures
+
+
+def _attention(rep, path: Path) -> list[str]:
+    """Attention that explains, where this document's runs predate its measures: those of the committed bundle
+    docs/results/attention/ (runs at a later commit; the whole of it in attention.md). Runs that log them show
+    them in their own table."""
+    from ablate.report.bundle import load
+    from ablate.report.render import render
+    from ablate.report.table import build, explains
+
+    folder = path.parent / ATTENTION
+    if explains(rep) or path.stem == "attention" or not (folder / "runs.json").exists():  # its own, in its table
+        return []
+    b = load(folder)
+    other = render(build(b.runs), b)
+    commits = sorted({r["commit"][:12] for r in b.finished()})
+    return ["## Attention that explains (test split)", "",
+            f"This document's runs predate these measures. From the bundle `docs/{ATTENTION.as_posix()}/` "
+            f"({len(b.finished())} runs, {'commit' if len(commits) == 1 else 'commits'} {', '.join(commits)}; the whole "
+            f"document of those runs: [attention.md](attention.md)):", "", explains(other) or "No run there logs them.", "",
+            *([other.stability, ""] if other.stability else [])]
 
 
 def _panels(store, rep, into: Path) -> dict[str, Path]:

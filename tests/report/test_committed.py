@@ -24,5 +24,7 @@ def test_the_committed_results_are_what_their_bundle_computes(tmp_path, doc, bun
     folder = ROOT / "docs" / "results" / bundle
     committed = table_rows((ROOT / "docs" / doc).read_text())
     assert any(ln.startswith("| primary |") for ln in committed), f"docs/{doc} has no claims table"
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "attention").symlink_to(ROOT / "docs" / "results" / "attention")  # its section's bundle
     assert write_results_bundle(load(folder), folder, tmp_path / doc, None) == 0
     assert table_rows((tmp_path / doc).read_text()) == committed
