@@ -253,4 +253,3 @@ def run_label(overrides: list[str] | tuple[str, ...], varying: set[str] | None =
     if not long:
         return variant, variant
     return f"{variant} · {' '.join(long)}", "·".join([variant, *short])
-
