@@ -140,7 +140,7 @@ def _attention(rep, path: Path) -> list[str]:
             f"This document's runs predate these measures. From the bundle `docs/{ATTENTION.as_posix()}/` "
             f"({len(b.finished())} runs, {'commit' if len(commits) == 1 else 'commits'} {', '.join(commits)}; the whole "
             f"document of those runs: [attention.md](attention.md)):", "", explains(other) or "No run there logs them.", "",
-            *([other.stability, ""] if other.stability else [])]
+            *([other.faith_kinds, ""] if other.faith_kinds else []), *([other.stability, ""] if other.stability else [])]
 
 
 def _panels(store, rep, into: Path) -> dict[str, Path]:

@@ -243,6 +243,7 @@ def write_html(store, rep: Report, parent_id: str, out: Path) -> Path:
             markdown_html(by_kind(rep)) if rep.kinds else "<p class='note'>no per-kind metrics.</p>",
             "<h2>Attention that explains: faithfulness, the sanity check, trivial maps, seeds</h2>"
             + markdown_html(explained) if (explained := explains(rep)) else "",
+            markdown_html(rep.faith_kinds) if rep.faith_kinds else "",
             markdown_html(rep.stability) if rep.stability else "",
             "<h2>Closed loop: each configuration drives the test scenes, the world reacts</h2>",
             markdown_html(closed_loop(rep)) if rep.closed else "<p class='note'>no closed-loop drives (closed_loop.enabled).</p>",

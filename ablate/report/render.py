@@ -52,6 +52,8 @@ def markdown(rep: Report, names=None) -> str:
         text += "\n\n" + by_kind(rep)
     if explained := explains(rep):
         text += "\n\n" + explained
+    if rep.faith_kinds:
+        text += "\n\n" + rep.faith_kinds
     if rep.stability:
         text += "\n\n" + rep.stability
     if rep.closed:
@@ -217,6 +219,39 @@ def stability(bundle) -> str:
                       "| configuration | seeds | seed pairs | mean ρ | range |", "|---|---|---|---|---|", *rows])
 
 
+def faithfulness_by_kind(bundle) -> str:
+    """Per configuration and scenario kind: faithfulness (the plan's change with the attended element deleted, minus
+    an unattended control's; `faith_gain_m` per deletion scene, `faith_kind` its kind), the mean over each run's
+    scenes of that kind, then mean ± std over seeds. "" where no run deleted anything."""
+    import numpy as np
+
+    from ablate.data.config import SAMPLE_KINDS as KINDS
+
+    per: dict[str, dict[str, list[float]]] = {}
+    for label, by_seed in sorted(bundle.by_label().items()):
+        for x in by_seed.values():
+            if "faith_gain_m" not in x or not len(x["faith_gain_m"]):
+                continue
+            gain, kind = x["faith_gain_m"].astype(float), x["faith_kind"].astype(int)
+            for i, name in enumerate(KINDS):
+                ok = (kind == i) & np.isfinite(gain)
+                if ok.any():
+                    per.setdefault(label, {}).setdefault(name, []).append(float(gain[ok].mean()))
+    if not per:
+        return ""
+    kinds = [k for k in KINDS if any(k in v for v in per.values())]
+
+    def fmt(vals: list[float] | None) -> str:
+        if not vals:
+            return "–"
+        return f"{np.mean(vals):+.3f}" + (f" ± {np.std(vals, ddof=1):.3f}" if len(vals) > 1 else "")
+
+    return "\n".join(["faithfulness (m) per scenario kind, from the deletion scenes (mean over a run's scenes of the "
+                      "kind, then over seeds; 0: deleting what the map points at moves the plan no more than deleting "
+                      "something else)", "", "| configuration | " + " | ".join(kinds) + " |", "|---|" + "---|" * len(kinds),
+                      *(f"| {v} | " + " | ".join(fmt(per[v].get(k)) for k in kinds) + " |" for v in sorted(per))])
+
+
 def render(rep: Report, bundle, any_code: bool = False, names=None) -> Report:
     """The claims and the Markdown of a table model, from the bundle of its runs; `names`: its columns (`pick`)."""
     from ablate.report import claims as claims_md
@@ -229,6 +264,7 @@ def render(rep: Report, bundle, any_code: bool = False, names=None) -> Report:
     if verdicts is not None:
         rep.claims = claims_md.markdown(verdicts[1], verdicts[0], study_note(bundle))
     rep.stability = stability(bundle)
+    rep.faith_kinds = faithfulness_by_kind(bundle)
     rep.shown = names
     rep.markdown = markdown(rep, names)
     return rep

@@ -134,6 +134,7 @@ class Report:
     per_run: list[dict[str, float]] = field(default_factory=list)  # each FINISHED run's OPEN_CLOSED metrics it has
     claims: str = ""  # the claims table (Markdown), when the sweep has the variants and their samples
     stability: str = ""  # the attention maps' agreement across seeds (Markdown; render.stability)
+    faith_kinds: str = ""  # faithfulness per scenario kind, from the deletion scenes (Markdown; render.faithfulness_by_kind)
     markdown: str = ""
     paths: dict[str, Path] = field(default_factory=dict)
     shown: list[str] | str | None = None  # the Markdown's and the LaTeX's columns (None: the compact default)

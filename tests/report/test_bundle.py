@@ -124,6 +124,23 @@ def test_the_variance_document_says_which_levers_are_still_to_be_trained(tmp_pat
         assert ("still to be trained" in text) == unfinished
 
 
+def test_faithfulness_per_kind_averages_each_run_s_deletion_scenes_then_the_seeds():
+    from ablate.data.config import SAMPLE_KINDS
+    from ablate.report.render import faithfulness_by_kind
+
+    b = synthetic(seeds=range(2))
+    assert faithfulness_by_kind(b) == ""  # no run deleted anything
+    cruise, turn = SAMPLE_KINDS.index("cruise"), SAMPLE_KINDS.index("unprotected_turn")
+    for r in b.runs:
+        if r["variant"] == "B":
+            x = b.samples[r["config_hash"]]
+            x["faith_gain_m"] = np.array([0.1, 0.3, 0.5 + r["seed"]], np.float32)
+            x["faith_kind"] = np.array([cruise, cruise, turn], np.float32)
+    rows = faithfulness_by_kind(b).splitlines()
+    assert rows[2] == "| configuration | cruise | unprotected_turn |"
+    assert rows[4:] == ["| B | +0.200 ± 0.000 | +1.000 ± 0.707 |"]
+
+
 def test_runs_of_two_versions_of_the_code_are_shown_and_not_paired_unless_told():
     b = synthetic(seeds=range(3))
     for r in b.runs:
