@@ -169,7 +169,7 @@ def _train(s: Settings, jobs: dict[str, list[int]]) -> int:
 
 def _keep(b: Bundle, store, before: set[str], s: Settings, stop: threading.Event) -> None:
     """While a round trains: every save_every_s, its FINISHED runs join the bundle (written whole), so that a study
-    stopped mid-round (kill -9, a session's end, a lost machine) keeps them even where the store does not survive.
+    stopped mid-round (kill -9, a batch job's time limit, a lost machine) keeps them even where the store does not survive.
     No look is recorded until the round is whole."""
     from ablate import tracking
 

@@ -107,7 +107,7 @@ def test_a_study_killed_mid_round_resumes_from_its_bundle_and_its_claims_match_t
 
 @pytest.mark.slow
 def test_a_round_cut_short_keeps_its_finished_runs_in_the_bundle(tmp_path):
-    """The store may not survive what stops a study (a session's end, a lost machine): while a round trains its
+    """The store may not survive what stops a study (a batch job's time limit, a lost machine): while a round trains its
     finished runs join the bundle, with no look until the round is whole, and the study resumed trains the rest."""
     args = [*study(tmp_path), "save_every_s=2"]
     first = Running(tmp_path, args, module="ablate.sweep.decide")
