@@ -127,20 +127,20 @@ def _attention(rep, path: Path) -> list[str]:
     docs/results/attention/ (runs at a later commit; the whole of it in attention.md). Runs that log them show
     them in their own table."""
     from ablate.report.bundle import load
-    from ablate.report.render import render
+    from ablate.report.render import faithfulness_by_kind, stability
     from ablate.report.table import build, explains
 
     folder = path.parent / ATTENTION
     if explains(rep) or path.stem == "attention" or not (folder / "runs.json").exists():  # its own, in its table
         return []
-    b = load(folder)
-    other = render(build(b.runs), b)
+    b = load(folder)  # its tables alone: no claims, no page
+    table, by_kind, seeds = explains(build(b.runs)), faithfulness_by_kind(b), stability(b)
     commits = sorted({r["commit"][:12] for r in b.finished()})
     return ["## Attention that explains (test split)", "",
             f"This document's runs predate these measures. From the bundle `docs/{ATTENTION.as_posix()}/` "
             f"({len(b.finished())} runs, {'commit' if len(commits) == 1 else 'commits'} {', '.join(commits)}; the whole "
-            f"document of those runs: [attention.md](attention.md)):", "", explains(other) or "No run there logs them.", "",
-            *([other.faith_kinds, ""] if other.faith_kinds else []), *([other.stability, ""] if other.stability else [])]
+            f"document of those runs: [attention.md](attention.md)):", "", table or "No run there logs them.", "",
+            *([by_kind, ""] if by_kind else []), *([seeds, ""] if seeds else [])]
 
 
 def _panels(store, rep, into: Path) -> dict[str, Path]:
