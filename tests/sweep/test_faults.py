@@ -62,7 +62,9 @@ def test_kill_9_anywhere_then_the_same_command_completes_the_sweep(tmp_path, tri
     rc, out = run(tmp_path, SWEEP)
     assert rc == 0, out[-3000:]
     check_store(tmp_path, jobs=3)
-    assert out.count("| A | 1 |") + out.count("| B | 1 |") + out.count("| F | 1 |") == 3, out[-3000:]  # the report
+    # the report, printed once, each configuration at one seed
+    assert out.count("| configuration | n | ADE (m) |") == 1, out[-3000:]
+    assert all(f"| {v} | 1 | " in out for v in "ABF"), out[-3000:]
 
 
 def test_sigterm_ends_the_run_killed_and_the_next_run_resumes_it(tmp_path):
