@@ -1,5 +1,6 @@
 # @package _global_
-# The recipe's own ablation: every lever of conf/recipe/ on A and F x two seeds at a budget two cores afford:
+# The recipe's own ablation: every lever of conf/recipe/ on A and F x two seeds, each trained as experiment=ablation
+# trains (1,000 steps on the CPU default), so that a lever is chosen at the budget it is used at:
 #   ablate-train experiment=recipe
 # then `ablate-report --recipe docs/recipe.md --parent <sweep>`. Any file in conf/recipe/ is a lever; a subset:
 # `recipe=default,<lever>,...`, one variant: `variant=A`.
@@ -12,13 +13,13 @@ data:
   val: {n: 100}   # the split the levers are chosen on
   test: {n: 300}
 trainer:
-  steps: 120
-  eval_every: 120
+  steps: 1000
+  eval_every: 1000
   threads: 1
 interpret:
   enabled: false   # the table reads the validation metrics only (the defaults are chosen there)
 closed_loop:
-  val_scenes: 20   # the validation scenes driven: the table's closed-loop columns (the test scenes stay undriven)
+  val_scenes: 40   # the validation scenes driven: the table's closed-loop columns (the test scenes stay undriven)
 hydra:
   mode: MULTIRUN
   sweeper:
