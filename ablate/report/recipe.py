@@ -16,7 +16,8 @@ from ablate import tracking
 HEADLINE = "val.ade_ratio"
 COLUMNS = {HEADLINE: "ADE / CV", "val.decision_ade_ratio": "decision / CV", "val.rest_ade_ratio": "rest / CV",
            "val.closed_loop.score": "CL score", "val.closed_loop.collision_at_fault": "CL at-fault",
-           "train.samples_per_s": "samples/s"}
+           "val.closed_loop.speeding": "CL speeding", "train.samples_per_s": "samples/s"}
+DELTAS = (HEADLINE, "val.closed_loop.score")  # each row's change against the default: open loop and closed loop
 COUNTS = ("train.samples_per_s", "train.steps")  # printed without decimals
 CONF = Path(__file__).resolve().parents[2] / "conf"
 
@@ -78,7 +79,8 @@ def table(cells: dict[tuple[str, str], dict[str, list[float]]], group: str = "re
     variants = sorted({v for _, v in cells})
     levers = ["default"] + sorted({lv for lv, _ in cells} - {"default"})
     head = [study.noun, "what it changes"] + \
-           [f"{v} {columns[k]}" for v in variants for k in columns] + [f"{v} Δ ADE / CV" for v in variants]
+           [f"{v} {columns[k]}" for v in variants for k in columns] + \
+           [f"{v} Δ {columns[k]}" for k in DELTAS for v in variants]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for lv in levers:
         row = [f"`{lv}`", describe(lv, group)]
@@ -90,13 +92,16 @@ def table(cells: dict[tuple[str, str], dict[str, list[float]]], group: str = "re
                 if xs and k == HEADLINE:  # its range over seeds, and how many
                     cell += f" ({min(xs):.3f}–{max(xs):.3f}, n={len(xs)})" if len(xs) > 1 else f" (n={len(xs)})"
                 row.append(cell)
-        for v in variants:
-            base, mine = cells.get(("default", v), {}).get(HEADLINE, []), cells.get((lv, v), {}).get(HEADLINE, [])
-            row.append("–" if lv == "default" or not base or not mine else f"{_mean(mine) - _mean(base):+.3f}")
+        for k in DELTAS:
+            for v in variants:
+                base, mine = cells.get(("default", v), {}).get(k, []), cells.get((lv, v), {}).get(k, [])
+                row.append("–" if lv == "default" or not base or not mine else f"{_mean(mine) - _mean(base):+.3f}")
         out.append("| " + " | ".join(row) + " |")
     out += ["", "ADE / CV: validation ADE over constant velocity's on the same samples, mean over seeds with their range (lower is better); "
             "decision: samples where the expert departs from constant velocity by more than 1 m; rest: the others. "
-            f"Δ: the {study.noun}'s ADE / CV minus the configured default's (negative: it "
-            "helps)." + (" steps: the training steps each run reached in the same time (trainer.budget_s)."
+            "CL: the validation scenes driven in closed loop (closed_loop.val_scenes): the mean score (higher is "
+            "better) and the share of scenes with an at-fault collision or speeding. "
+            f"Δ: the {study.noun}'s value minus the configured default's (ADE / CV: negative helps; CL score: "
+            "positive helps)." + (" steps: the training steps each run reached in the same time (trainer.budget_s)."
                          if "train.steps" in columns else "")]
     return "\n".join(out)
