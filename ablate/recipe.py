@@ -55,7 +55,8 @@ class TrainerConfig:
             raise ValueError("trainer.budget_s stops each process on its own clock, so DDP's ranks would stop at "
                              "different steps: set trainer.budget_s=0 or train in one process")
         if not 0 <= self.average_last <= self.steps:
-            raise ValueError(f"trainer.average_last must lie in 0..trainer.steps ({self.steps}), got {self.average_last}")
+            raise ValueError(f"trainer.average_last must lie in 0..trainer.steps ({self.steps}), got {self.average_last}; "
+                             "lower it (trainer.average_last=0: the last step's weights) or raise trainer.steps")
         if self.snapshot_every < 0:
             raise ValueError(f"trainer.snapshot_every must be >= 0 (0: no snapshots), got {self.snapshot_every}")
         if self.device not in ("cpu", "cuda", "auto"):

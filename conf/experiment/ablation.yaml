@@ -13,6 +13,7 @@ trainer:
   steps: 1000
   eval_every: 1000
   threads: 1
+  average_last: 200   # evaluate, drive and keep the mean of the last 200 steps' weights: a third of B − A's per-seed SD (docs/variance.md)
 hydra:
   mode: MULTIRUN
   sweeper:

@@ -16,6 +16,7 @@ trainer:
   steps: 1000
   eval_every: 1000
   threads: 1
+  average_last: 200   # as experiment=ablation
 interpret:
   enabled: false   # the table reads the validation metrics only (the defaults are chosen there)
 closed_loop:
