@@ -212,6 +212,8 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
                            f"first value {first_loss:.3g} for {above} steps; lower optim.lr (now {optim.lr:g}) or "
                            "raise trainer.divergence")
         last = step == cfg.steps or bool(cfg.budget_s and train_s >= cfg.budget_s)  # the time budget spent
+        if last and average is not None and int(average.n_averaged) > 0:  # validate, test, drive and save the average
+            model.load_state_dict(average.module.state_dict())
         if rank == 0 and (time.perf_counter() - said >= PROGRESS_S or step == first):
             said, rate = time.perf_counter(), (step - first + 1) / train_s if train_s else 0.0
             log.info("step %d/%d: loss %.3f, %.1f samples/s, ETA %.1f min", step, cfg.steps, values["loss"],
@@ -230,7 +232,7 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
         if last:
             break
     progress.close()
-    if average is not None and int(average.n_averaged) > 0:  # test, drive and save the averaged weights
+    if first > cfg.steps and average is not None and int(average.n_averaged) > 0:  # resumed with nothing left to train
         model.load_state_dict(average.module.state_dict())
     steps_run = step - first + 1
     timing = {"time/train_s": train_s, "time/loader_wait_frac": wait_s / train_s if train_s else 0.0,

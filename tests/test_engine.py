@@ -161,6 +161,27 @@ def test_a_spent_time_budget_ends_training_then_validates_tests_and_checkpoints_
     assert (tmp_path / "model.pt").exists() and not (tmp_path / "snapshot.pt").exists()  # finished: nothing to resume
 
 
+def test_averaged_weights_are_the_ones_validated_tested_and_saved(data, tmp_path):
+    """trainer.average_last: the last validation (where a recipe is chosen) reads the same weights as the test."""
+    seed_everything(0, 1)
+    m, tracker = _model("A"), MemoryTracker()
+    cfg = TrainerConfig(steps=6, batch_size=2, eval_every=3, threads=1, average_last=3)
+    final = fit(m, data["train"], data["val"], data["test"], cfg, OptimConfig(), LossWeights(), tracker, 0.2,
+                tmp_path / "model.pt")
+    saved = _model("A")
+    load_checkpoint(saved, tmp_path / "model.pt")
+    val, test = (evaluate(saved, torch.utils.data.DataLoader(data[s], batch_size=2), LossWeights(), 0.2) for s in ("val", "test"))
+    last_val = next(v for s, v in reversed(tracker.history) if "val/ade" in v)
+    assert last_val["val/ade"] == pytest.approx(val["ade"]) and final["test/ade"] == pytest.approx(test["ade"])
+    seed_everything(0, 1)
+    plain = MemoryTracker()
+    fit(_model("A"), data["train"], data["val"], data["test"], TrainerConfig(steps=6, batch_size=2, eval_every=3, threads=1),
+        OptimConfig(), LossWeights(), plain, 0.2)
+    plain_val = [v["val/ade"] for _, v in plain.history if "val/ade" in v]
+    assert [v["val/ade"] for _, v in tracker.history if "val/ade" in v][0] == plain_val[0]  # step 3: not yet averaged
+    assert last_val["val/ade"] != plain_val[1]  # step 6: the mean of steps 4-6, not the last step's weights
+
+
 def test_checkpoint_write_is_atomic(tmp_path, monkeypatch):
     m = _model("A")
     save_checkpoint(m, tmp_path / "ok.pt")

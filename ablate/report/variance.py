@@ -6,8 +6,8 @@ numbers off, `average_last` averages the last steps' weights; the bare variants 
 and the study is a claims file (conf/claims/variance.yaml: each effect under each lever) run by `ablate-decide`.
 Per lever: each effect's mean, its per-seed SD, the seeds 80 % power would need at that SD, the part of the
 per-seed variance that the test scenes' sampling explains (the mean within-run variance of the per-scene
-differences over the scenes: more test scenes can remove at most that part) and each variant's ADE (a lever that
-costs ADE is not adopted)."""
+differences over the scenes: more test scenes can remove at most that part) and each variant's validation ADE / CV
+(the split a lever is chosen on: a lever that costs ADE there is not adopted)."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from ablate.report.bundle import Bundle
+from ablate.report.table import label_of
 from ablate.report.claims import Claim, ClaimsConfig, _aligned, paired_effects, seeds_needed
 
 
@@ -48,13 +49,17 @@ def table(b: Bundle, cfg: ClaimsConfig) -> str:
     from ablate.world import KINDS
 
     runs = b.by_label()
+    val: dict[str, list[float]] = {}
+    for r in b.finished():
+        if "val.ade_ratio" in r["metrics"]:
+            val.setdefault(label_of(r), []).append(float(r["metrics"]["val.ade_ratio"]))
     out = ["| lever | effect | seeds | mean | per-seed SD | SD / default's | seeds for 80 % (α 0.05) | scenes' share of the "
-           "variance | ADE of A, B, D, E (m) |", "|---|---|---|---|---|---|---|---|---|"]
+           "variance | validation ADE / CV of A, B, D, E |", "|---|---|---|---|---|---|---|---|---|"]
     base: dict[str, float] = {}
     for c in cfg.claims:
         name, what = lever(c.a), effect(c)
         rows = {v: next((k for k in runs if k.partition(" · ")[0] == v and lever(k) == name), None) for v in "ABDE"}
-        ade = [np.mean([float(x["ade"].mean()) for x in runs[k].values()]) if k else float("nan") for k in rows.values()]
+        ade = [float(np.mean(val[k])) if k in val else float("nan") for k in rows.values()]
         ades = ", ".join("–" if math.isnan(a) else f"{a:.3f}" for a in ade)
         seeds, per_seed, _ = paired_effects(runs, c, KINDS)
         if len(per_seed) < 2:

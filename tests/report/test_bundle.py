@@ -14,7 +14,7 @@ SCENES = np.arange(100, 140)
 
 def record(variant: str, seed: int, key: str | None = None, status: str = "FINISHED", recipe: str = "default"):
     return {"name": f"{variant}-seed{seed}", "variant": variant, "seed": seed, "status": status, "error": "",
-            "metrics": {"test.ade": 0.2 + seed / 100}, "run_id": f"r{variant}{seed}{recipe}", "source_id": f"r{variant}{seed}",
+            "metrics": {"test.ade": 0.2 + seed / 100, "val.ade_ratio": 0.4 + seed / 100}, "run_id": f"r{variant}{seed}{recipe}", "source_id": f"r{variant}{seed}",
             "config_hash": f"{variant}{seed}{recipe}", "config_key": key or f"{variant}{recipe}", "commit": "abc",
             "choices": {"variant": variant, "recipe": recipe}, "start_ms": 0, "end_ms": 120_000, "threads": 1}
 
@@ -106,6 +106,7 @@ def test_the_variance_table_has_a_row_per_lever_and_effect():
     assert rows[0][5] == rows[1][5] == "1.00"  # the default's SD against itself
     assert rows[2][2] == "4" and rows[2][5] != "1.00"  # the lever's own runs, against the default's SD
     assert rows[4][2] == "0" and rows[4][3] == "–"  # a lever not yet trained reads as such
+    assert rows[0][8] == "0.415, 0.415, 0.415, 0.415 |" and rows[4][8] == "–, –, –, – |"  # validation ADE / CV, seeds 0-3
 
 
 def test_the_variance_document_says_which_levers_are_still_to_be_trained(tmp_path):
