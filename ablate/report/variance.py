@@ -16,8 +16,8 @@ import math
 import numpy as np
 
 from ablate.report.bundle import Bundle
-from ablate.report.table import label_of
 from ablate.report.claims import Claim, ClaimsConfig, _aligned, paired_effects, seeds_needed
+from ablate.report.table import label_of
 
 
 def lever(label: str) -> str:
