@@ -50,6 +50,11 @@ class Bundle:
             if only_known and known.setdefault(label_of(r), r["config_key"]) != r["config_key"]:
                 continue
             old = have.get(r["config_hash"])
+            if old is not None and old["status"] == "FINISHED" and r["status"] == "FINISHED" \
+                    and r["config_hash"] not in self.samples and r["config_hash"] in samples:  # kept before its samples could be read
+                self.samples[r["config_hash"]] = samples[r["config_hash"]]
+                added += 1
+                continue
             if old is not None and (old["status"] == "FINISHED" or r["status"] != "FINISHED"):
                 continue
             if old is not None:

@@ -54,6 +54,9 @@ def test_a_bundle_joins_only_what_it_lacks_and_refuses_two_configurations_under_
     assert b.add([record("A", 9)], {}, only_known=True) == 1
     assert b.add([record("C", 0)], {}, only_known=True) == 1  # a label the bundle lacks joins
     assert b.cpu_minutes()["A"] == pytest.approx(2.0)
+    assert b.add([record("A", 7)], {}) == 1 and 7 not in b.by_label()["A"]  # kept before its samples could be read
+    assert b.add([record("A", 7)], {"A7default": {"ade": np.zeros(40), "scene": SCENES}}) == 1  # they join later
+    assert 7 in b.by_label()["A"] and b.add([record("A", 7)], {"A7default": {"ade": np.ones(40), "scene": SCENES}}) == 0
     b.add([record("B", 5, key="B-other")], {"B5default": {"ade": np.zeros(40), "scene": SCENES}})
     with pytest.raises(ValueError, match="two configurations are labelled B"):
         b.by_label()
