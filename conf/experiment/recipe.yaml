@@ -2,7 +2,7 @@
 # The recipe's own ablation: every lever of conf/recipe/ on A and F x two seeds, each trained as experiment=ablation
 # trains (1,000 steps on the CPU default), so that a lever is chosen at the budget it is used at:
 #   ablate-train experiment=recipe
-# then `ablate-report --recipe docs/recipe.md --parent <sweep>`. Any file in conf/recipe/ is a lever; a subset:
+# then `ablate-report --recipe docs/recipe.md --parent <sweep>`. Any file in conf/recipe/ but average_last is a lever; a subset:
 # `recipe=default,<lever>,...`, one variant: `variant=A`.
 defaults:
   - override /data: default
@@ -26,5 +26,5 @@ hydra:
   sweeper:
     params:
       variant: F,A   # the costlier first, so that no core idles at the end
-      recipe: glob(*)
+      recipe: glob(*,exclude=average_last)   # average_last: on here already (the variance study keeps its file)
       seed: 0,1
