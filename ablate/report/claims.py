@@ -37,6 +37,7 @@ KINDS = ("greater", "less", "noninferior")
 FAMILIES = ("primary", "secondary")
 MAX_PRIMARY = 6
 POWER = 0.8  # the power the seeds-needed estimate asks for
+NEEDED_CAP = 100_000  # seeds beyond this: "never" (the effect sits on the boundary it is tested against)
 
 
 @dataclass
@@ -280,23 +281,29 @@ def power(effect_size: float, n: int, level: float) -> float:
     return p
 
 
-def seeds_needed(c: Claim, per_seed: list[float], sesoi: float | None, level: float, cap: int = 100_000) -> int | None:
-    """Seeds for POWER at the observed per-seed SD: to show the observed effect against its boundary, or, when it
-    lies within the SESOI, to show it negligible (TOST at the observed effect). None: no spread yet, or never."""
+def seeds_needed(c: Claim, per_seed: list[float], sesoi: float | None, level: float, cap: int = NEEDED_CAP) -> int | None:
+    """Seeds for POWER at the observed per-seed SD, by whichever outcome comes first: the t-test of the observed
+    effect against the claim's boundary (holds on its side, contradicted on the other) or, when the effect lies
+    within the SESOI, the TOST that shows it negligible. None: no spread yet, or never (past `cap` either way)."""
     x = np.asarray(per_seed, float)
     if len(x) < 2 or not x.std(ddof=1) > 0:
         return None
     sd, mean = float(x.std(ddof=1)), float(x.mean())
+    routes = []
+    d = abs(mean - c.boundary) / sd
+    if d > 0:
+        routes.append(lambda n: power(d, n, level))
     if sesoi is not None and abs(mean) < sesoi:  # both one-sided tests of the TOST must pass
         d_hi, d_lo = (sesoi - mean) / sd, (sesoi + mean) / sd
-        f = lambda n: power(d_hi, n, level) + power(d_lo, n, level) - 1
-    else:
-        d = abs(mean - c.boundary) / sd
-        if d == 0:
-            return None
-        f = lambda n: power(d, n, level)
+        routes.append(lambda n: power(d_hi, n, level) + power(d_lo, n, level) - 1)
+    found = [n for n in (_first_n(f, cap) for f in routes) if n is not None]
+    return min(found) if found else None
+
+
+def _first_n(f, cap: int) -> int | None:
+    """The least n >= 2 with f(n) >= POWER (f grows with n): double, then bisect; None past cap."""
     lo, hi = 2, 2
-    while f(hi) < POWER:  # the power grows with n: double, then bisect
+    while f(hi) < POWER:
         lo, hi = hi, hi * 2
         if hi > cap:
             return None
@@ -384,7 +391,11 @@ def _needs(r: Result) -> str:
     if r.verdict != "inconclusive":
         return f"at {r.decided_at} seeds"
     if r.needed is None:
-        return r.note or "cannot tell yet (no spread across seeds)"
+        if r.note:
+            return r.note
+        if len(r.per_seed) >= 2 and np.std(r.per_seed) > 0:  # seeds_needed passed its cap, or d is 0
+            return f"more than {NEEDED_CAP:,} seeds: the effect sits on its boundary (the SESOI or the margin)"
+        return "cannot tell yet (no spread across seeds)"
     more = max(0, r.needed - len(r.seeds))
     cost = "" if math.isnan(r.cost_cpu_min) else f", {r.cost_cpu_min / 60:.1f} CPU-h"
     return f"needs ≈ {r.needed} seeds ({more} more{cost})"

@@ -4,6 +4,7 @@ own ablation), each with the command that reproduces it."""
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -58,13 +59,16 @@ def write_results_bundle(bundle, folder: Path, path: Path, store=None) -> int:
             f"seeds_per_round={study.get('seeds_per_round', 3)}`"
             if study.get("overrides") else "a results bundle")
     source = f"`ablate-report --bundle {folder} --results {path}` from {what}, its bundle committed in `{folder}/`"
-    return _results(bundle, path, source, store)
+    return _results(bundle, path, source, store, keep=folder)
 
 
-def _results(bundle, path: Path, source: str, store) -> int:
+def _results(bundle, path: Path, source: str, store, keep: Path | None = None) -> int:
     """The results document: the claims first (families, verdicts, what the undecided need), the table, Fig. 6,
-    the panels (from the store, where it has them), the runs' commits and configuration hashes."""
+    the panels, the runs' commits and configuration hashes. The panels come from the store where it has the runs'
+    artifacts; `keep` (a bundle's folder) keeps them beside the bundle, so that a document made from the bundle
+    alone, the store gone, still shows them (`_kept_panels`)."""
     import hashlib
+    import os
     import shutil
     import tempfile
 
@@ -77,14 +81,22 @@ def _results(bundle, path: Path, source: str, store) -> int:
     figs.mkdir(parents=True, exist_ok=True)
     for old in figs.glob("*.png"):
         old.unlink()
-    panels = []
     with tempfile.TemporaryDirectory() as tmp:
         write_files(rep, Path(tmp) / "report")
         shutil.copy(rep.paths["png"], figs / "fig6.png")
-        for v, folder in sorted(_panels(store, rep, Path(tmp)).items()):
-            if (folder / "gallery.png").exists():
-                shutil.copy(folder / "gallery.png", figs / f"panel-{slug(v)}.png")
-                panels.append(f"**{v}**\n\n![panel of {v}]({path.stem}/panel-{slug(v)}.png)")
+        chosen: dict[str, str] = {}
+        fetched = {v: f / "gallery.png" for v, f in _panels(store, rep, Path(tmp), chosen).items()
+                   if (f / "gallery.png").exists()}
+        if keep is not None and fetched:
+            _keep_panels(keep, fetched, chosen)
+        if keep is not None:  # the document shows the bundle's own copies
+            galleries = {v: Path(os.path.relpath(png, path.parent)) for v, png in _kept_panels(keep, bundle).items()}
+        else:
+            galleries = {}
+            for v, png in fetched.items():
+                shutil.copy(png, figs / f"panel-{slug(v)}.png")
+                galleries[v] = Path(path.stem) / f"panel-{slug(v)}.png"
+        panels = [f"**{v}**\n\n![panel of {v}]({png.as_posix()})" for v, png in sorted(galleries.items())]
     finished = bundle.finished()
     hashes = sorted({r["config_hash"] for r in finished})
     commits = sorted({r["commit"][:12] + ("-dirty" if r["commit"].endswith("-dirty") else "") for r in finished})
@@ -143,14 +155,51 @@ def _attention(rep, path: Path) -> list[str]:
             *([by_kind, ""] if by_kind else []), *([seeds, ""] if seeds else [])]
 
 
-def _panels(store, rep, into: Path) -> dict[str, Path]:
+PANELS = "panels"  # in a bundle's folder: each variant's panel gallery, panels.json naming the run it came from
+
+
+def _keep_panels(folder: Path, galleries: dict[str, Path], chosen: dict[str, str]) -> None:
+    """The galleries just fetched from the store, kept in the bundle's folder (each file written whole)."""
+    import os
+    import shutil
+
+    from ablate.report.table import slug
+
+    out = folder / PANELS
+    out.mkdir(parents=True, exist_ok=True)
+    index = out / "panels.json"
+    manifest = json.loads(index.read_text()) if index.exists() else {}
+    for v, png in galleries.items():
+        tmp = out / f".{slug(v)}.png.tmp"
+        shutil.copy(png, tmp)
+        os.replace(tmp, out / f"{slug(v)}.png")
+        manifest[v] = {"run_id": chosen[v], "file": f"{slug(v)}.png"}
+    tmp = index.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+    os.replace(tmp, index)
+
+
+def _kept_panels(folder: Path, bundle) -> dict[str, Path]:
+    """The galleries a bundle's folder keeps, each only while the run it came from is one of the bundle's finished
+    runs of the same label (a panel of a run the bundle no longer holds is left out)."""
+    from ablate.report.table import labelled
+
+    index = folder / PANELS / "panels.json"
+    if not index.exists():
+        return {}
+    ours = {(r["label"], r["run_id"]) for r in labelled(bundle.finished())}
+    return {v: folder / PANELS / e["file"] for v, e in json.loads(index.read_text()).items()
+            if (v, e["run_id"]) in ours and (folder / PANELS / e["file"]).exists()}
+
+
+def _panels(store, rep, into: Path, chosen: dict[str, str] | None = None) -> dict[str, Path]:
     """Each variant's interpretability folder from the store, where the store has the run."""
     from ablate.report.html import fetch
 
     if store is None:
         return {}
     try:
-        return fetch(store, rep, into)
+        return fetch(store, rep, into, chosen=chosen)
     except Exception as err:  # a run of the bundle that this store does not hold
         print(f"ablate-report: no panel overlays: {err.__class__.__name__}: {str(err)[:200]}", file=sys.stderr)
         return {}

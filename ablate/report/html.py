@@ -89,9 +89,9 @@ def markdown_html(md: str) -> str:
     return "".join(out)
 
 
-def fetch(store, rep: Report, into: Path, folder: str = "interpret") -> dict[str, Path]:
+def fetch(store, rep: Report, into: Path, folder: str = "interpret", chosen: dict[str, str] | None = None) -> dict[str, Path]:
     """Each variant's `folder` artifacts (its first finished seed that has them; a reused run's source) -> local
-    folders."""
+    folders. `chosen`, where given, takes each variant's run id (the run the folder came from)."""
     import os
 
     os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
@@ -106,6 +106,8 @@ def fetch(store, rep: Report, into: Path, folder: str = "interpret") -> dict[str
         got = tracking.fetch_artifact(store, r["source_id"], folder, dst)
         if got is not None:
             found[r["label"]] = got
+            if chosen is not None:
+                chosen[r["label"]] = r["run_id"]
     return found
 
 

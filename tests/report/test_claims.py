@@ -314,3 +314,25 @@ def test_a_claim_on_what_a_log_cannot_have_is_n_a_and_leaves_its_family_s_correc
     world = evaluate_claims(data, cfg, KINDS)  # the same NaNs from the world: no verdict can be given, no n/a
     assert world[1].verdict == "inconclusive" and world[0].level == pytest.approx(0.025)
     assert "| **n/a** | log data" in claims_mod.markdown([ade, cause], cfg)
+
+
+def _shifted(shifts):
+    """A and B on the same scenes, B's ADE = A's + shifts[seed] exactly (no per-scene noise)."""
+    a = runs(0.0, seeds=tuple(range(len(shifts))), noise=0.0)["A"]
+    return {"A": a, "B": {s: {**a[s], "ade": a[s]["ade"] + shifts[s]} for s in a}}
+
+
+def test_the_seeds_needed_take_whichever_outcome_comes_first():
+    """An effect a hair inside the SESOI, spread wide: the TOST would need about forever, the t-test of the same
+    effect a handful of seeds (here on the claim's side; the report's E − D collision row had it on the other)."""
+    r = verdict(_shifted(0.02 - 1e-6 + np.array([-0.03, 0.03, -0.015, 0.015])))
+    assert r.verdict == "inconclusive" and r.needed is not None and r.needed < 20
+
+
+def test_an_effect_on_its_boundary_says_no_number_of_seeds_decides_it_not_that_there_is_no_spread():
+    """A non-inferiority claim whose effect sits on its margin, with spread: no n gives the power, the estimate
+    passes its cap, and the row says so instead of 'no spread across seeds'."""
+    r = verdict(_shifted(0.02 - 1e-12 + np.array([-0.01, 0.01, -0.005, 0.005])), kind="noninferior", margin=0.02)
+    assert r.verdict == "inconclusive" and r.needed is None and np.std(r.per_seed) > 0
+    row = claims_mod.markdown([r], config(kind="noninferior", margin=0.02))
+    assert f"more than {claims_mod.NEEDED_CAP:,} seeds" in row and "no spread" not in row

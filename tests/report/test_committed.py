@@ -27,4 +27,11 @@ def test_the_committed_results_are_what_their_bundle_computes(tmp_path, doc, bun
     (tmp_path / "results").mkdir()
     (tmp_path / "results" / "attention").symlink_to(ROOT / "docs" / "results" / "attention")  # its section's bundle
     assert write_results_bundle(load(folder), folder, tmp_path / doc, None) == 0
-    assert table_rows((tmp_path / doc).read_text()) == committed
+    written = (tmp_path / doc).read_text()
+    assert table_rows(written) == committed
+    # the panel overlays too, the store long gone: the bundle keeps them (ablate.report.docs._keep_panels)
+    panels = [ln.split("](")[0] for ln in written.splitlines() if ln.startswith("![panel of")]
+    assert panels == [ln.split("](")[0] for ln in (ROOT / "docs" / doc).read_text().splitlines() if ln.startswith("![panel of")]
+    for ln in written.splitlines():
+        if ln.startswith("![panel of"):
+            assert (tmp_path / ln.split("](")[1].rstrip(")")).is_file(), ln
