@@ -2,10 +2,13 @@
 
     ablate-drive --policy expert|cv|idm|<run id> [--scenes N] [--horizon S] [--suite nudge,recover,...|all] [overrides ...]
     ablate-drive --parent <sweep run id> [--scenes N] [--suite ...]
+    ablate-drive --parent <sweep run id> --split val --track-step 1,2,3,4 [--doc docs/controller.md]
 
 A trained run is rebuilt from its logged config and checkpoint, driven, and its closed_loop.* metrics and the
 per-scene rows (closed_loop/scenes.csv) are logged to it. The references' world comes from the config and the
-overrides given (`data=default`); a run's from its own config.
+overrides given (`data=default`); a run's from its own config. `--split val` drives the validation scenes instead,
+the split a driving setting is chosen on: `--track-step` compares the controller's preview (the plan's waypoint the
+ego follows) over the runs, a what-if logged to no run, its table printed and, with `--doc`, written.
 """
 
 from __future__ import annotations
@@ -132,6 +135,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--suite", default=None, help="also drive stress suites: nudge,recover,slow_car,stop_sign,red_light "
                    "(comma-separated) or all (default: closed_loop.suites)")
     p.add_argument("--out", default=None, help="where scenes.csv goes (default: <tracking.root>/drive/<policy>)")
+    p.add_argument("--label", default=None, help="with --parent: only the children of this row (`A`, `A · recipe=dagger`)")
+    p.add_argument("--split", choices=("test", "val"), default="test", help="the scenes driven (val: a what-if over "
+                   "trained runs, logged to none of them; a setting is chosen there, never on test)")
+    p.add_argument("--track-step", default=None, help="with --split val: the controller previews to compare, "
+                   "comma-separated (closed_loop.track_step values, e.g. 1,2,3,4)")
+    p.add_argument("--doc", default=None, help="with --split val: also write the table to this markdown file")
     p.add_argument("overrides", nargs="*", help="config overrides (tracking.root=..., data=default, closed_loop.batch=...)")
     a = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
@@ -150,7 +159,7 @@ def _main(a) -> tuple[str, str]:
     from ablate.config import ConfigError, load
     from ablate.drive import evaluate
     from ablate.drive.config import POLICIES, ClosedLoopConfig
-    from ablate.tracking import RunTracker, TrackingError, get_run, open_store, sweep_children
+    from ablate.tracking import RunTracker, TrackingError, get_run, open_store
 
     try:
         app = load(a.overrides)
@@ -164,6 +173,12 @@ def _main(a) -> tuple[str, str]:
     except (ConfigError, ValueError) as err:
         raise DriveError(str(err)) from None
     root = Path(app.tracking.root)
+    if (a.track_step or a.doc) and a.split != "val":
+        raise DriveError("--track-step and --doc compare settings, which is done on validation: add --split val")
+    if a.split == "val":
+        if a.policy in POLICIES:
+            raise DriveError(f"--split val compares trained runs; give --parent or a run id, not {a.policy!r}")
+        return _validation(a, app, cfg)
     if a.policy in POLICIES:
         if cfg.scenes > app.data.test.n:
             raise DriveError(f"--scenes {cfg.scenes} exceeds the test split's {app.data.test.n} scenes; give at most "
@@ -186,14 +201,7 @@ def _main(a) -> tuple[str, str]:
         store = open_store(app.tracking)
     except TrackingError as err:
         raise DriveError(str(err)) from None
-    if a.parent:
-        kids = [r for r in sweep_children(store, a.parent, finished_only=True) if "ablate.reused_run" not in r.tags]
-        if not kids:
-            raise DriveError(f"sweep {a.parent} has no FINISHED trained child in {store.uri}; check the id "
-                             "(the parent's run id, shown as the sweep's run in the MLflow UI)")
-        ids = [r.run_id for r in sorted(kids, key=lambda r: r.name)]
-    else:
-        ids = [a.policy]
+    ids = _runs(a, store)
     tables = []
     for i, run_id in enumerate(ids, 1):
         app_r, model = load_run(store, run_id)
@@ -212,6 +220,94 @@ def _main(a) -> tuple[str, str]:
         tables.append(f"run {run_id} ({run.name}):\n{text}")
     return "\n\n".join(tables), (f"closed_loop.* metrics and closed_loop/ logged to {', '.join(ids)}; `make ui` "
                                   "shows them (http://127.0.0.1:5000)")
+
+
+def _runs(a, store) -> list[str]:
+    """The run ids --policy/--parent name: a sweep's FINISHED trained children, by name, or the one run."""
+    from ablate.tracking import sweep_children
+
+    if not a.parent:
+        return [a.policy]
+    kids = [r for r in sweep_children(store, a.parent, finished_only=True) if "ablate.reused_run" not in r.tags]
+    if not kids:
+        raise DriveError(f"sweep {a.parent} has no FINISHED trained child in {store.uri}; check the id "
+                         "(the parent's run id, shown as the sweep's run in the MLflow UI)")
+    if a.label is not None:
+        rows = sorted({r.tags.get("ablate.label", "") for r in kids})
+        kids = [r for r in kids if r.tags.get("ablate.label", "") == a.label]
+        if not kids:
+            raise DriveError(f"sweep {a.parent} has no row {a.label!r}; its rows: {', '.join(rows)}")
+    return [r.run_id for r in sorted(kids, key=lambda r: r.name)]
+
+
+VAL_COLUMNS = ("score", "collision_at_fault", "speeding", "offroad", "stuck", "progress", "jerk_max")
+
+
+def _validation(a, app, cfg) -> tuple[str, str]:
+    """Each run driven on its first validation scenes once per controller preview: a table per preview (mean ± SD
+    over the runs, each run's score), logged to no run."""
+    from ablate.data.cache import split_world
+    from ablate.drive.evaluate import Validation
+    from ablate.tracking import TrackingError, get_run, open_store
+
+    try:
+        steps = sorted({int(k) for k in (a.track_step or str(cfg.track_step)).split(",")})
+    except ValueError:
+        raise DriveError(f"--track-step {a.track_step!r}: give whole numbers of steps, comma-separated (1,2,3)") from None
+    if steps[0] < 1:
+        raise DriveError(f"--track-step {a.track_step!r}: a preview is at least 1 step")
+    try:
+        store = open_store(app.tracking)
+    except TrackingError as err:
+        raise DriveError(str(err)) from None
+    ids = _runs(a, store)
+    got: dict[int, list[dict[str, float]]] = {k: [] for k in steps}
+    names, n_scenes = [], 0
+    for i, run_id in enumerate(ids, 1):
+        app_r, model = load_run(store, run_id)
+        n_scenes = a.scenes or app_r.closed_loop.val_scenes or cfg.scenes
+        if n_scenes > app_r.data.val.n:
+            raise DriveError(f"--scenes {n_scenes} exceeds run {run_id}'s validation split ({app_r.data.val.n} scenes)")
+        tags = get_run(store, run_id).tags
+        names.append(f"{tags.get('ablate.label') or tags.get('ablate.variant', 'run')} seed {app_r.seed}")
+        world = split_world(app_r.world, app_r.data, "val")
+        for k in steps:
+            drive_cfg = dataclasses.replace(cfg, val_scenes=n_scenes, track_step=k, **({"horizon_s": a.horizon} if a.horizon else {}))
+            log.info("ablate-drive: run %d of %d, %s: %d validation scenes, track_step %d", i, len(ids), run_id, n_scenes, k)
+            m = Validation(world, app_r.data.val.seed_start, drive_cfg, app_r.raster, app_r.trainer.channels_last)(model)
+            got[k].append({c: m[f"val.closed_loop.{c}"] for c in VAL_COLUMNS})
+    text = val_table(got, names, cfg.horizon_s if not a.horizon else a.horizon, n_scenes)
+    if a.doc:
+        cmd = " ".join(["ablate-drive", *(["--parent", a.parent] if a.parent else ["--policy", a.policy]),
+                        *([f"--label '{a.label}'" if " " in a.label else f"--label {a.label}"] if a.label else []), "--split val",
+                        f"--track-step {','.join(map(str, steps))}", *([f"--scenes {a.scenes}"] if a.scenes else []),
+                        f"--doc {a.doc}", *a.overrides])
+        Path(a.doc).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.doc).write_text(f"# The controller's preview, on validation\n\nGenerated by `{cmd}`.\n\n"
+                               "In closed loop the ego follows the plan's waypoint `closed_loop.track_step` steps ahead "
+                               "(ablate/drive/rollout.py `Track`): the acceleration that reaches its distance along the "
+                               "plan in that time, pure pursuit for the curvature. A short preview follows the plan "
+                               "closely and amplifies its errors (the acceleration's gain goes as 1/t²); a long one "
+                               "smooths them and lags. Chosen here, on validation scenes, never on the test scenes.\n\n"
+                               f"{text}\n")
+    return text, f"logged to no run (a what-if on validation){'; written: ' + a.doc if a.doc else ''}"
+
+
+def val_table(got: dict[int, list[dict[str, float]]], names: list[str], horizon_s: float, scenes: int) -> str:
+    """The preview table: per track_step, the closed-loop metrics' mean ± SD over the runs, and each run's score."""
+    head = ["track_step", *VAL_COLUMNS, *[f"score: {n}" for n in names]]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    best = max(got, key=lambda k: np.mean([r["score"] for r in got[k]]))
+    for k, rows in sorted(got.items()):
+        cells = []
+        for c in VAL_COLUMNS:
+            x = np.array([r[c] for r in rows])
+            cell = f"{x.mean():.3f}" + (f" ± {x.std(ddof=1):.3f}" if len(x) > 1 else "")
+            cells.append(f"**{cell}**" if c == "score" and k == best else cell)
+        lines.append(f"| {k} | " + " | ".join(cells + [f"{r['score']:.3f}" for r in rows]) + " |")
+    return ("\n".join(lines) + f"\n\n{len(names)} run(s), each driven on its first {scenes} validation scenes for "
+            f"{horizon_s:g} s per preview; mean ± SD over the runs; rates over scenes (the rules of ablate/drive/rules.py); "
+            "bold: the best mean score.")
 
 
 if __name__ == "__main__":

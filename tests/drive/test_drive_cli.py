@@ -84,7 +84,26 @@ def test_a_trained_run_drives_and_its_metrics_are_logged_to_it(capsys, tmp_path)
     assert sorted(p.rsplit(".", 1)[1] for p in strips) == ["gif"] * 8 + ["png"] * 8  # one of each per scenario kind
 
 
+def test_on_validation_the_controller_previews_are_compared_and_logged_to_no_run(capsys, tmp_path):
+    run_id = logged_run(tmp_path, "A")
+    doc = tmp_path / "docs" / "controller.md"
+    rc, out, err = drive(capsys, "--policy", run_id, "--split", "val", "--track-step", "3,1", "--scenes", "2",
+                         "--horizon", "2", "--doc", str(doc), f"tracking.root={tmp_path}")
+    assert rc == 0, err
+    rows = [ln for ln in out.splitlines() if ln.startswith("| ") and "track_step" not in ln]
+    assert [r.split("|")[1].strip() for r in rows] == ["1", "3"] and "first 2 validation scenes" in out
+    assert all(0.0 <= float(r.split("|")[2].strip("* ")) <= 1.0 for r in rows)  # the score of one run, no SD
+    text = doc.read_text()
+    assert f"`ablate-drive --policy {run_id} --split val --track-step 1,3 --scenes 2 --doc {doc}" in text
+    assert rows[0] in text
+    store = open_store(TrackingConfig(root=str(tmp_path)))
+    assert not [k for k in store.client.get_run(run_id).data.metrics if "closed_loop" in k]  # a what-if: no record
+
+
 @pytest.mark.parametrize("case, want", [
+    ("preview_on_test", "done on validation: add --split val"),
+    ("val_reference", "--split val compares trained runs"),
+    ("preview_not_int", "--track-step '2,x': give whole numbers of steps"),
     ("unknown", "no run deadbeef in"),
     ("zero", "closed_loop.scenes must be >= 1, got 0"),
     ("too_many", "exceeds the test split's 8 scenes"),
@@ -99,7 +118,10 @@ def test_bad_input_gets_one_line_and_exit_2(capsys, tmp_path, case, want):
             "too_many": ["--policy", "expert", "--scenes", "9", "data.test.n=8", root],
             "mismatch": ["--policy", logged_run(tmp_path, "A", weights_of="F") if case == "mismatch" else "", "--scenes", "2", root],
             "parent": ["--parent", "feedface", root],
-            "suite": ["--policy", "cv", "--suite", "nudgee", root]}[case]
+            "suite": ["--policy", "cv", "--suite", "nudgee", root],
+            "preview_on_test": ["--policy", "cv", "--track-step", "2,3", root],
+            "val_reference": ["--policy", "cv", "--split", "val", root],
+            "preview_not_int": ["--parent", "feedface", "--split", "val", "--track-step", "2,x", root]}[case]
     rc, out, err = drive(capsys, *argv)
     last = err.strip().splitlines()[-1]  # (MLflow logs its store's creation above it)
     assert rc == 2 and last.startswith("ablate-drive: ") and want in last, err
