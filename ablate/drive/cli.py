@@ -2,7 +2,7 @@
 
     ablate-drive --policy expert|cv|idm|<run id> [--scenes N] [--horizon S] [--suite nudge,recover,...|all] [overrides ...]
     ablate-drive --parent <sweep run id> [--scenes N] [--suite ...]
-    ablate-drive --parent <sweep run id> --split val --track-step 1,2,3,4 [--doc docs/controller.md]
+    ablate-drive --parent <sweep id>[,<sweep id>...] [--label A ...] --split val --track-step 1,2,3,4 [--doc docs/controller.md]
 
 A trained run is rebuilt from its logged config and checkpoint, driven, and its closed_loop.* metrics and the
 per-scene rows (closed_loop/scenes.csv) are logged to it. The references' world comes from the config and the
@@ -135,7 +135,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--suite", default=None, help="also drive stress suites: nudge,recover,slow_car,stop_sign,red_light "
                    "(comma-separated) or all (default: closed_loop.suites)")
     p.add_argument("--out", default=None, help="where scenes.csv goes (default: <tracking.root>/drive/<policy>)")
-    p.add_argument("--label", default=None, help="with --parent: only the children of this row (`A`, `A · recipe=dagger`)")
+    p.add_argument("--label", action="append", default=None, help="with --parent: only the children of this row "
+                   "(`A`, `A · recipe=dagger`); repeat it for several")
     p.add_argument("--split", choices=("test", "val"), default="test", help="the scenes driven (val: a what-if over "
                    "trained runs, logged to none of them; a setting is chosen there, never on test)")
     p.add_argument("--track-step", default=None, help="with --split val: the controller previews to compare, "
@@ -223,20 +224,25 @@ def _main(a) -> tuple[str, str]:
 
 
 def _runs(a, store) -> list[str]:
-    """The run ids --policy/--parent name: a sweep's FINISHED trained children, by name, or the one run."""
+    """The run ids --policy/--parent name: the sweeps' FINISHED trained children (those of the --label rows, where
+    given), by name, or the one run."""
     from ablate.tracking import sweep_children
 
     if not a.parent:
         return [a.policy]
-    kids = [r for r in sweep_children(store, a.parent, finished_only=True) if "ablate.reused_run" not in r.tags]
-    if not kids:
-        raise DriveError(f"sweep {a.parent} has no FINISHED trained child in {store.uri}; check the id "
-                         "(the parent's run id, shown as the sweep's run in the MLflow UI)")
-    if a.label is not None:
+    kids = []
+    for parent in a.parent.split(","):
+        mine = [r for r in sweep_children(store, parent, finished_only=True) if "ablate.reused_run" not in r.tags]
+        if not mine:
+            raise DriveError(f"sweep {parent} has no FINISHED trained child in {store.uri}; check the id "
+                             "(the parent's run id, shown as the sweep's run in the MLflow UI)")
+        kids += mine
+    if a.label:
         rows = sorted({r.tags.get("ablate.label", "") for r in kids})
-        kids = [r for r in kids if r.tags.get("ablate.label", "") == a.label]
-        if not kids:
-            raise DriveError(f"sweep {a.parent} has no row {a.label!r}; its rows: {', '.join(rows)}")
+        missing = [x for x in a.label if x not in rows]
+        if missing:
+            raise DriveError(f"the sweep(s) {a.parent} have no row {missing[0]!r}; their rows: {', '.join(rows)}")
+        kids = [r for r in kids if r.tags.get("ablate.label", "") in a.label]
     return [r.run_id for r in sorted(kids, key=lambda r: r.name)]
 
 
@@ -244,8 +250,8 @@ VAL_COLUMNS = ("score", "collision_at_fault", "speeding", "offroad", "stuck", "p
 
 
 def _validation(a, app, cfg) -> tuple[str, str]:
-    """Each run driven on its first validation scenes once per controller preview: a table per preview (mean ± SD
-    over the runs, each run's score), logged to no run."""
+    """Each run driven on its first validation scenes once per controller preview, logged to no run: per row
+    (a configuration) and preview, the metrics' mean ± SD over its seeds."""
     from ablate.data.cache import split_world
     from ablate.drive.evaluate import Validation
     from ablate.tracking import TrackingError, get_run, open_store
@@ -261,25 +267,29 @@ def _validation(a, app, cfg) -> tuple[str, str]:
     except TrackingError as err:
         raise DriveError(str(err)) from None
     ids = _runs(a, store)
-    got: dict[int, list[dict[str, float]]] = {k: [] for k in steps}
-    names, n_scenes = [], 0
+    got: dict[str, dict[int, list[dict[str, float]]]] = {}  # row -> preview -> per seed
+    seeds: dict[str, list[int]] = {}
+    n_scenes = 0
     for i, run_id in enumerate(ids, 1):
         app_r, model = load_run(store, run_id)
         n_scenes = a.scenes or app_r.closed_loop.val_scenes or cfg.scenes
         if n_scenes > app_r.data.val.n:
             raise DriveError(f"--scenes {n_scenes} exceeds run {run_id}'s validation split ({app_r.data.val.n} scenes)")
         tags = get_run(store, run_id).tags
-        names.append(f"{tags.get('ablate.label') or tags.get('ablate.variant', 'run')} seed {app_r.seed}")
+        row = tags.get("ablate.label") or tags.get("ablate.variant", "run")
+        seeds.setdefault(row, []).append(app_r.seed)
         world = split_world(app_r.world, app_r.data, "val")
         for k in steps:
             drive_cfg = dataclasses.replace(cfg, val_scenes=n_scenes, track_step=k, **({"horizon_s": a.horizon} if a.horizon else {}))
-            log.info("ablate-drive: run %d of %d, %s: %d validation scenes, track_step %d", i, len(ids), run_id, n_scenes, k)
+            log.info("ablate-drive: run %d of %d, %s (%s seed %d): %d validation scenes, track_step %d", i, len(ids),
+                     run_id, row, app_r.seed, n_scenes, k)
             m = Validation(world, app_r.data.val.seed_start, drive_cfg, app_r.raster, app_r.trainer.channels_last)(model)
-            got[k].append({c: m[f"val.closed_loop.{c}"] for c in VAL_COLUMNS})
-    text = val_table(got, names, cfg.horizon_s if not a.horizon else a.horizon, n_scenes)
+            got.setdefault(row, {}).setdefault(k, []).append({c: m[f"val.closed_loop.{c}"] for c in VAL_COLUMNS})
+    text = val_table(got, seeds, a.horizon or cfg.horizon_s, n_scenes)
     if a.doc:
+        quote = lambda x: f"'{x}'" if " " in x else x  # noqa: E731
         cmd = " ".join(["ablate-drive", *(["--parent", a.parent] if a.parent else ["--policy", a.policy]),
-                        *([f"--label '{a.label}'" if " " in a.label else f"--label {a.label}"] if a.label else []), "--split val",
+                        *[f"--label {quote(x)}" for x in a.label or []], "--split val",
                         f"--track-step {','.join(map(str, steps))}", *([f"--scenes {a.scenes}"] if a.scenes else []),
                         f"--doc {a.doc}", *a.overrides])
         Path(a.doc).parent.mkdir(parents=True, exist_ok=True)
@@ -293,21 +303,24 @@ def _validation(a, app, cfg) -> tuple[str, str]:
     return text, f"logged to no run (a what-if on validation){'; written: ' + a.doc if a.doc else ''}"
 
 
-def val_table(got: dict[int, list[dict[str, float]]], names: list[str], horizon_s: float, scenes: int) -> str:
-    """The preview table: per track_step, the closed-loop metrics' mean ± SD over the runs, and each run's score."""
-    head = ["track_step", *VAL_COLUMNS, *[f"score: {n}" for n in names]]
+def val_table(got: dict[str, dict[int, list[dict[str, float]]]], seeds: dict[str, list[int]], horizon_s: float,
+              scenes: int) -> str:
+    """The preview table: per row and track_step, the closed-loop metrics' mean ± SD over the row's seeds; bold:
+    each row's best mean score."""
+    head = ["row", "seeds", "track_step", *VAL_COLUMNS]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    best = max(got, key=lambda k: np.mean([r["score"] for r in got[k]]))
-    for k, rows in sorted(got.items()):
-        cells = []
-        for c in VAL_COLUMNS:
-            x = np.array([r[c] for r in rows])
-            cell = f"{x.mean():.3f}" + (f" ± {x.std(ddof=1):.3f}" if len(x) > 1 else "")
-            cells.append(f"**{cell}**" if c == "score" and k == best else cell)
-        lines.append(f"| {k} | " + " | ".join(cells + [f"{r['score']:.3f}" for r in rows]) + " |")
-    return ("\n".join(lines) + f"\n\n{len(names)} run(s), each driven on its first {scenes} validation scenes for "
-            f"{horizon_s:g} s per preview; mean ± SD over the runs; rates over scenes (the rules of ablate/drive/rules.py); "
-            "bold: the best mean score.")
+    for row, by_step in got.items():
+        best = max(by_step, key=lambda k: np.mean([r["score"] for r in by_step[k]]))
+        for k, rows in sorted(by_step.items()):
+            cells = []
+            for c in VAL_COLUMNS:
+                x = np.array([r[c] for r in rows])
+                cell = f"{x.mean():.3f}" + (f" ± {x.std(ddof=1):.3f}" if len(x) > 1 else "")
+                cells.append(f"**{cell}**" if c == "score" and k == best else cell)
+            lines.append(f"| {row} | {','.join(map(str, seeds[row]))} | {k} | " + " | ".join(cells) + " |")
+    return ("\n".join(lines) + f"\n\neach run driven on its first {scenes} validation scenes for {horizon_s:g} s per "
+            "preview; mean ± SD over the row's seeds; rates over scenes (the rules of ablate/drive/rules.py); bold: the "
+            "row's best mean score.")
 
 
 if __name__ == "__main__":

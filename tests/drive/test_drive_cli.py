@@ -9,7 +9,7 @@ from ablate.checkpoint import save_checkpoint
 from ablate.config import load
 from ablate.drive.cli import main
 from ablate.models import build_model
-from ablate.tracking import TrackingConfig, job_run, open_store
+from ablate.tracking import TrackingConfig, job_run, open_store, sweep_children
 
 SMALL = ["model/feature_net=debug", "data.test.n=8"]
 
@@ -22,7 +22,7 @@ def drive(capsys, *argv):
     return stop.value.code, out.out, out.err
 
 
-def logged_run(root, variant: str, weights_of: str | None = None) -> str:
+def logged_run(root, variant: str, weights_of: str | None = None, parent_id: str | None = None) -> str:
     """A FINISHED run as a job leaves it: its config.yaml and checkpoint/model.pt (of `weights_of`'s model)."""
     store = open_store(TrackingConfig(root=str(root)))
     app = load([f"variant={variant}", *SMALL])
@@ -30,7 +30,7 @@ def logged_run(root, variant: str, weights_of: str | None = None) -> str:
     ckpt = root / "model.pt"
     torch.manual_seed(0)
     save_checkpoint(build_model(other.model, other.raster, other.world), ckpt)
-    with job_run(store, f"{variant}-seed0", {"ablate.variant": variant}) as run:
+    with job_run(store, f"{variant}-seed0", {"ablate.variant": variant, "ablate.label": variant}, parent_id) as run:
         run.log_text(OmegaConf.to_yaml(OmegaConf.structured(app)), "config.yaml")
         run.log_artifact(ckpt, "checkpoint")
     return run.run_id
@@ -84,26 +84,36 @@ def test_a_trained_run_drives_and_its_metrics_are_logged_to_it(capsys, tmp_path)
     assert sorted(p.rsplit(".", 1)[1] for p in strips) == ["gif"] * 8 + ["png"] * 8  # one of each per scenario kind
 
 
+def swept_run(root) -> str:
+    """A sweep's parent with one FINISHED child of A: the parent's id."""
+    with job_run(open_store(TrackingConfig(root=str(root))), "sweep", {"ablate.role": "sweep"}) as parent:
+        logged_run(root, "A", parent_id=parent.run_id)
+    return parent.run_id
+
+
 def test_on_validation_the_controller_previews_are_compared_and_logged_to_no_run(capsys, tmp_path):
-    run_id = logged_run(tmp_path, "A")
+    parent = swept_run(tmp_path)
     doc = tmp_path / "docs" / "controller.md"
-    rc, out, err = drive(capsys, "--policy", run_id, "--split", "val", "--track-step", "3,1", "--scenes", "2",
+    rc, out, err = drive(capsys, "--parent", parent, "--label", "A", "--split", "val", "--track-step", "3,1", "--scenes", "2",
                          "--horizon", "2", "--doc", str(doc), f"tracking.root={tmp_path}")
     assert rc == 0, err
-    rows = [ln for ln in out.splitlines() if ln.startswith("| ") and "track_step" not in ln]
-    assert [r.split("|")[1].strip() for r in rows] == ["1", "3"] and "first 2 validation scenes" in out
-    assert all(0.0 <= float(r.split("|")[2].strip("* ")) <= 1.0 for r in rows)  # the score of one run, no SD
+    rows = [ln.split("|")[1:-1] for ln in out.splitlines() if ln.startswith("| ") and "track_step" not in ln]
+    assert [[c.strip() for c in r[:3]] for r in rows] == [["A", "0", "1"], ["A", "0", "3"]]
+    assert "first 2 validation scenes" in out
+    assert all(0.0 <= float(r[3].strip("* ")) <= 1.0 for r in rows)  # the score of one seed, no SD
     text = doc.read_text()
-    assert f"`ablate-drive --policy {run_id} --split val --track-step 1,3 --scenes 2 --doc {doc}" in text
-    assert rows[0] in text
+    assert f"`ablate-drive --parent {parent} --label A --split val --track-step 1,3 --scenes 2 --doc {doc}" in text
+    assert "| A | 0 | 1 |" in text
     store = open_store(TrackingConfig(root=str(tmp_path)))
-    assert not [k for k in store.client.get_run(run_id).data.metrics if "closed_loop" in k]  # a what-if: no record
+    (child,) = sweep_children(store, parent)
+    assert not [k for k in store.client.get_run(child.run_id).data.metrics if "closed_loop" in k]  # a what-if: no record
 
 
 @pytest.mark.parametrize("case, want", [
     ("preview_on_test", "done on validation: add --split val"),
     ("val_reference", "--split val compares trained runs"),
     ("preview_not_int", "--track-step '2,x': give whole numbers of steps"),
+    ("no_row", "have no row 'Z'; their rows: A"),
     ("unknown", "no run deadbeef in"),
     ("zero", "closed_loop.scenes must be >= 1, got 0"),
     ("too_many", "exceeds the test split's 8 scenes"),
@@ -121,7 +131,8 @@ def test_bad_input_gets_one_line_and_exit_2(capsys, tmp_path, case, want):
             "suite": ["--policy", "cv", "--suite", "nudgee", root],
             "preview_on_test": ["--policy", "cv", "--track-step", "2,3", root],
             "val_reference": ["--policy", "cv", "--split", "val", root],
-            "preview_not_int": ["--parent", "feedface", "--split", "val", "--track-step", "2,x", root]}[case]
+            "preview_not_int": ["--parent", "feedface", "--split", "val", "--track-step", "2,x", root],
+            "no_row": ["--parent", swept_run(tmp_path) if case == "no_row" else "", "--label", "Z", "--split", "val", root]}[case]
     rc, out, err = drive(capsys, *argv)
     last = err.strip().splitlines()[-1]  # (MLflow logs its store's creation above it)
     assert rc == 2 and last.startswith("ablate-drive: ") and want in last, err
