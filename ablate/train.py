@@ -225,7 +225,7 @@ def _recovery(app, run):
 
     return Recovery(app.data.recovery, split_world(app.world, app.data, "train"), app.raster, app.data.train.seeds,
                     app.trainer.steps, Path(app.data.root) / "recovery", run.run_id if run is not None else "local",
-                    app.seed, app.trainer.channels_last)
+                    app.seed, app.trainer.channels_last, app.closed_loop.track_step)
 
 
 def _val_drive(app):

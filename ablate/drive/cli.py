@@ -111,7 +111,7 @@ def drive_run(name: str, app, model, cl, out: Path):
         from ablate.drive.pictures import drive_strips
 
         drive_strips(policy, world, app.raster, model.grid.stride, app.interpret.panel_seed, cl.horizon_s,
-                     cl.strip_every, app.interpret.tile_px, out)
+                     cl.strip_every, app.interpret.tile_px, out, cl.track_step)
     text = evaluate.table([*refs, mine])
     if cl.suites:
         rates = evaluate.suites([*evaluate.reference_policies(cl.references), policy], world, app.data.test.seed_start, cl)

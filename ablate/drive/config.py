@@ -8,6 +8,7 @@ from typing import ClassVar
 from ablate.world.scene import MAX_EPISODE_S
 
 POLICIES = ("expert", "cv", "idm")  # the references; a trained run is named by its run id
+TRACK_STEP = 2  # the controller's preview (closed_loop.track_step): every drive's default, evaluation, recovery, strips
 
 
 @dataclass
@@ -20,7 +21,7 @@ class ClosedLoopConfig:
     enabled: bool = False  # drive every trained run after its test evaluation (its metrics: closed_loop.*)
     scenes: int = 200  # the first test-split seeds
     horizon_s: float = 8.0  # a scene ends earlier on a collision or when the ego leaves the drivable area
-    track_step: int = 2  # the ego follows the plan's waypoint this many steps ahead
+    track_step: int = TRACK_STEP  # the ego follows the plan's waypoint this many steps ahead (docs/controller.md)
     stuck_s: float = 3.0  # standing this long with a free road ahead is "stuck"
     batch: int = 50  # scenes driven in lockstep (one model call per step for all of them)
     references: list[str] = field(default_factory=lambda: list(POLICIES))  # also driven: closed_loop_ref.<policy>.*

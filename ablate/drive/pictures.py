@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from ablate.drive.config import TRACK_STEP
 from ablate.drive.rollout import Drive, Expert, ModelPolicy, run
 from ablate.drive.rules import RULES, judge
 from ablate.interpret import maps
@@ -42,11 +43,11 @@ class Frames:
 
 
 def drive_strips(policy: ModelPolicy, world: WorldConfig, raster, stride: int, panel_seed: int, horizon_s: float,
-                 every: int, tile_px: int, out: Path) -> list[dict]:
+                 every: int, tile_px: int, out: Path, track_step: int = TRACK_STEP) -> list[dict]:
     specs = [build_spec(panel_seed + i, world, kind) for i, kind in enumerate(KINDS)]  # panel scene 0 of each kind
     refs = run(specs, world, Expert(), horizon_s)
     hook = Frames(every)
-    drives = run(specs, world, policy, horizon_s, on_step=hook)
+    drives = run(specs, world, policy, horizon_s, track_step, on_step=hook)
     paint, K = Painter(raster, stride, tile_px), world.future_steps
     (out / "drives").mkdir(parents=True, exist_ok=True)
     rows = []

@@ -25,6 +25,7 @@ import torch
 
 from ablate.data.config import RecoveryConfig
 from ablate.data.dataset import DrivingDataset
+from ablate.drive.config import TRACK_STEP
 from ablate.drive.rollout import Drive, ModelPolicy, Policy, run
 from ablate.world.config import WorldConfig
 from ablate.world.scenarios import build_spec
@@ -49,7 +50,7 @@ def label(drive: Drive, raster) -> tuple[dict, dict] | None:
 
 
 def collect(policy: Policy, world: WorldConfig, raster, seeds: list[int], cfg: RecoveryConfig,
-            batch: int = 32) -> tuple[dict[str, np.ndarray], list[dict], list[Drive]]:
+            batch: int = 32, track_step: int = TRACK_STEP) -> tuple[dict[str, np.ndarray], list[dict], list[Drive]]:
     """One round's samples: the policy drives `seeds` (training scenes), every `record_every` steps each live
     drive's state is labelled. -> (stacked arrays, one meta per sample with its scene seed and step, the drives)."""
     from ablate.data.cache import array_specs
@@ -69,7 +70,7 @@ def collect(policy: Policy, world: WorldConfig, raster, seeds: list[int], cfg: R
                 rows.append(arrays)
                 metas.append({**meta, "step": int(d.step), "t_s": round(float(d.times[d.step]), 3)})
 
-    drives = run(specs, world, policy, horizon, batch=batch, on_step=record)
+    drives = run(specs, world, policy, horizon, track_step, batch=batch, on_step=record)
     shapes = array_specs(world, raster)
     stacked = {n: np.stack([np.asarray(r[n], dtype=dt).reshape(shape) for r in rows]) if rows else
                np.zeros((0,) + shape, dt) for n, (shape, dt) in shapes.items()}
@@ -103,10 +104,11 @@ class Recovery:
     samples into the batches. `owner`: the run's id (its folder under <data.root>/recovery, its provenance)."""
 
     def __init__(self, cfg: RecoveryConfig, world: WorldConfig, raster, train_seeds: range, steps: int, root: Path,
-                 owner: str, seed: int, channels_last: bool = False) -> None:
+                 owner: str, seed: int, channels_last: bool = False, track_step: int = TRACK_STEP) -> None:
         self.cfg, self.world, self.raster, self.seeds, self.seed = cfg, world, raster, train_seeds, seed
         self.at, self.folder, self.owner, self.channels_last = cfg.round_steps(steps), Path(root) / owner, owner, channels_last
         self.rounds: list[DrivingDataset] = []
+        self.track_step = track_step  # the preview the policy drives with, as in evaluation
         self.n = 0
 
     def _round_seeds(self, r: int) -> list[int]:
@@ -124,7 +126,8 @@ class Recovery:
                 training = model.training
                 try:
                     policy = ModelPolicy(f"recovery-{r}", model, self.raster, self.channels_last)
-                    arrays, metas, drives = collect(policy, self.world, self.raster, self._round_seeds(r), self.cfg)
+                    arrays, metas, drives = collect(policy, self.world, self.raster, self._round_seeds(r), self.cfg,
+                                                   track_step=self.track_step)
                 finally:
                     model.train(training)
                 write_round(folder, arrays, metas, {"round": r, "policy_run": self.owner, "at_step": step})

@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from ablate.data.config import LOG_NA
+from ablate.drive.config import TRACK_STEP
 from ablate.drive.rollout import SEAM_M, Drive, Policy, Track, lockstep
 from ablate.world.config import WorldConfig
 from ablate.world.scene import Scene
@@ -28,7 +29,7 @@ class LogDrive(Drive):
     """One logged scene driven closed loop against its log. `scene` must carry the log's frames up to the
     horizon (`womd.convert.to_scene(..., future_s=horizon_s)`)."""
 
-    def __init__(self, scene: Scene, cfg: WorldConfig, horizon_s: float, track_step: int = 2) -> None:
+    def __init__(self, scene: Scene, cfg: WorldConfig, horizon_s: float, track_step: int = TRACK_STEP) -> None:
         cfg = dataclasses.replace(cfg, warmup_s=0.0)  # the past is the log's: its first frame starts the drive
         self.log, self.full_spec = scene.sim, scene.spec
         Sim.__init__(self, dataclasses.replace(scene.spec, agents=[]), cfg, horizon_s)  # the ego's vehicle alone
@@ -96,7 +97,7 @@ class LogDrive(Drive):
         return poses
 
 
-def replay(logs: list[Scene], cfg: WorldConfig, policy: Policy, horizon_s: float, track_step: int = 2,
+def replay(logs: list[Scene], cfg: WorldConfig, policy: Policy, horizon_s: float, track_step: int = TRACK_STEP,
            batch: int = 32, on_step=None) -> list[Drive]:
     """Drive every logged scene to its horizon (or its early end), `batch` in lockstep, as `rollout.run` does."""
     return lockstep([lambda s=s: LogDrive(s, cfg, horizon_s, track_step) for s in logs], policy, batch, on_step)

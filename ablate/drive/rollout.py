@@ -18,6 +18,7 @@ from typing import Protocol
 
 import numpy as np
 
+from ablate.drive.config import TRACK_STEP
 from ablate.raster.render import Renderer, to_ego_frame
 from ablate.world.config import WorldConfig
 from ablate.world.geometry import box_corners, convex_overlap, points_in_polygon
@@ -59,7 +60,7 @@ class Track:
 class Drive(Sim):
     """One scene driven closed loop: the warm-up and the past are the expert's, then a policy drives."""
 
-    def __init__(self, spec: ScenarioSpec, cfg: WorldConfig, horizon_s: float, track_step: int = 2,
+    def __init__(self, spec: ScenarioSpec, cfg: WorldConfig, horizon_s: float, track_step: int = TRACK_STEP,
                  past: ScenarioSpec | None = None) -> None:
         """`past`: the spec whose history up to t = 0 this drive keeps (a counterfactual: every agent both share
         replays that past, so the first input differs from the original's only in the changed element)."""
@@ -265,7 +266,7 @@ class ModelPolicy:
         return plans
 
 
-def run(specs: list[ScenarioSpec], cfg: WorldConfig, policy: Policy, horizon_s: float, track_step: int = 2,
+def run(specs: list[ScenarioSpec], cfg: WorldConfig, policy: Policy, horizon_s: float, track_step: int = TRACK_STEP,
         batch: int = 32, on_step=None, pasts: list[ScenarioSpec] | None = None) -> list[Drive]:
     """Drive every scene to its horizon (or its early end), `batch` scenes in lockstep. `on_step(drives, policy)`,
     where given, sees the batch after every step (the attention over a drive reads it). `pasts`: per scene, the
