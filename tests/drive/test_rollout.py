@@ -26,9 +26,11 @@ def test_the_expert_in_closed_loop_is_its_open_loop_exactly():
 
 
 def test_the_expert_s_own_track_as_plans_is_followed_closely():
-    """Replaying the expert's drive as plans, through the controller and the bounds: within half a metre."""
+    """Replaying the expert's drive as plans, through the controller and the bounds: within half a metre. The
+    expert drives a plan's length past the replay, so that no plan runs off the end of its track (a padded plan
+    stands still at the end, and a long preview would brake for it)."""
     sp = specs()
-    expert = run(sp, CFG, Expert(), HORIZON_S)
+    expert = run(sp, CFG, Expert(), HORIZON_S + CFG.future_steps * CFG.dt_s)
     replay = run(sp, CFG, Replay({(d.spec.seed, d.spec.kind): d.tracks[0] for d in expert}), HORIZON_S)
     for e, r in zip(expert, replay):
         err = np.linalg.norm(e.tracks[0, e.now : r.step + 1, :2] - r.tracks[0, r.now : r.step + 1, :2], axis=1)
