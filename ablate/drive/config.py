@@ -8,7 +8,7 @@ from typing import ClassVar
 from ablate.world.scene import MAX_EPISODE_S
 
 POLICIES = ("expert", "cv", "idm")  # the references; a trained run is named by its run id
-TRACK_STEP = 2  # the controller's preview (closed_loop.track_step): every drive's default, evaluation, recovery, strips
+TRACK_STEP = 5  # the controller's preview, 1 s at 5 Hz: every drive's default (chosen on validation, docs/controller.md)
 
 
 @dataclass
