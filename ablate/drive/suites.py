@@ -17,13 +17,13 @@ condition (recover: within `RECOVERED_M` of the lane's centre at the end).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 if TYPE_CHECKING:  # the config checks suite names through this module: it imports nothing of the simulation
-    from ablate.drive.rollout import Drive
     from ablate.world.config import WorldConfig
     from ablate.world.spec import ScenarioSpec
 
@@ -32,6 +32,14 @@ PASS_RULES = ("collision_at_fault", "offroad", "offroute", "red_light", "stop_si
 MIN_PROGRESS = 0.8  # of the expert's progress along the route
 RECOVERED_M = 0.5  # recover: this close to the lane's centre at the end of the drive
 MAX_TRIES = 50  # seeds tried per scene kept, before a suite's situation is declared too rare in this world
+
+
+class Driven(Protocol):
+    """What a suite's verdict reads of a drive (`rollout.Drive`, which imports the config that imports this)."""
+
+    ego: Any
+    tracks: np.ndarray
+    step: int
 
 
 @dataclass(frozen=True)
@@ -87,7 +95,7 @@ def specs(name: str, world: WorldConfig, first_seed: int, n: int) -> list[Scenar
     return out
 
 
-def passed(name: str, row: dict[str, float], drive: Drive) -> bool:
+def passed(name: str, row: dict[str, float], drive: Driven) -> bool:
     """Whether one judged drive (`rules.judge`'s row) passed its suite."""
     if any(row[r] for r in PASS_RULES) or row["progress"] < MIN_PROGRESS:
         return False
@@ -97,7 +105,7 @@ def passed(name: str, row: dict[str, float], drive: Drive) -> bool:
     return True
 
 
-def pass_rates(name: str, rows: list[dict[str, float]], drives: list[Drive]) -> dict[str, float]:
+def pass_rates(name: str, rows: list[dict[str, float]], drives: Sequence[Driven]) -> dict[str, float]:
     """`closed_loop.suite.<name>.pass` (the share of its scenes passed) and `.scenes`."""
     ok = np.array([passed(name, r, d) for r, d in zip(rows, drives)], dtype=float)
     return {f"closed_loop.suite.{name}.pass": float(ok.mean()), f"closed_loop.suite.{name}.scenes": float(len(ok))}
