@@ -139,6 +139,8 @@ def _chunks(files: list[Path], world: WorldConfig, raster: RasterConfig, keep, w
             f.cancel()
         for proc in list(getattr(pool, "_processes", {}).values()):
             proc.terminate()
+        # a chunk still being fed to a terminated worker would block this process's exit on the full pipe
+        pool._call_queue.cancel_join_thread()  # type: ignore[attr-defined]
         pool.shutdown(wait=True, cancel_futures=True)
 
 

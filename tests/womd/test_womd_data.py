@@ -79,7 +79,8 @@ def test_new_shards_make_another_cache(shards):
 
 
 def cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "ablate.data.cli", *args], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "ablate.data.cli", *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=600)  # a build that hangs fails here, not at the suite's limit
 
 
 def test_ablate_data_builds_shows_and_verifies_a_womd_split(shards):
