@@ -1,7 +1,7 @@
 """The committed results documents are what their committed bundles compute, to the last digit:
 `ablate-report --bundle docs/results/study --results docs/results.md` (the study) and
 `ablate-report --bundle docs/results/attention --results docs/attention.md` (attention that explains, at a later
-commit) reproduce their claims and their tables."""
+commit) and `ablate-report --bundle docs/results/study2 --results docs/study2.md` (the study again, under way) reproduce their claims and their tables."""
 
 from pathlib import Path
 
@@ -19,7 +19,8 @@ def table_rows(text: str) -> list[str]:
                                                              "| D |", "| E |", "| F |"))]
 
 
-@pytest.mark.parametrize(("doc", "bundle"), [("results.md", "study"), ("attention.md", "attention")])
+@pytest.mark.parametrize(("doc", "bundle"), [("results.md", "study"), ("attention.md", "attention"),
+                                            pytest.param("study2.md", "study2", marks=pytest.mark.slow)])
 def test_the_committed_results_are_what_their_bundle_computes(tmp_path, doc, bundle):
     folder = ROOT / "docs" / "results" / bundle
     committed = table_rows((ROOT / "docs" / doc).read_text())
