@@ -16,7 +16,9 @@ from ablate import tracking
 HEADLINE = "val.ade_ratio"
 COLUMNS = {HEADLINE: "ADE / CV", "val.decision_ade_ratio": "decision / CV", "val.rest_ade_ratio": "rest / CV",
            "val.closed_loop.score": "CL score", "val.closed_loop.collision_at_fault": "CL at-fault",
-           "val.closed_loop.speeding": "CL speeding", "train.samples_per_s": "samples/s"}
+           "val.closed_loop.speeding": "CL speeding", "val.closed_loop.stuck": "CL stuck",
+           "val.closed_loop.red_light": "CL red light", "val.closed_loop.stop_sign": "CL stop sign",
+           "train.samples_per_s": "samples/s"}
 DELTAS = (HEADLINE, "val.closed_loop.score")  # each row's change against the default: open loop and closed loop
 COUNTS = ("train.samples_per_s", "train.steps")  # printed without decimals
 CONF = Path(__file__).resolve().parents[2] / "conf"
@@ -100,7 +102,8 @@ def table(cells: dict[tuple[str, str], dict[str, list[float]]], group: str = "re
     out += ["", "ADE / CV: validation ADE over constant velocity's on the same samples, mean over seeds with their range (lower is better); "
             "decision: samples where the expert departs from constant velocity by more than 1 m; rest: the others. "
             "CL: the validation scenes driven in closed loop (closed_loop.val_scenes): the mean score (higher is "
-            "better) and the share of scenes with an at-fault collision or speeding. "
+            "better) and the share of scenes with an at-fault collision, speeding, stuck (stopped where the expert went on), "
+            "a red light run or a stop sign not stopped at. "
             f"Δ: the {study.noun}'s value minus the configured default's (ADE / CV: negative helps; CL score: "
             "positive helps)." + (" steps: the training steps each run reached in the same time (trainer.budget_s)."
                          if "train.steps" in columns else "")]

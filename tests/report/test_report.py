@@ -225,7 +225,7 @@ def test_the_shapes_table_groups_by_shape_shows_the_seeds_range_and_the_steps_ea
             tags = {"ablate.variant": "A", "ablate.seed": str(seed), "ablate.choice.shape": shape}
             with job_run(store, f"A-seed{seed}", tags, parent) as run:
                 run.log_metrics({"val.ade_ratio": ratio, "train.steps": steps, "train.samples_per_s": 30.0,
-                                 "val.closed_loop.score": 1 - ratio}, steps)
+                                 "val.closed_loop.score": 1 - ratio, "val.closed_loop.stuck": 0.1 * seed}, steps)
     end_run(store, parent)
     out = tmp_path / "shapes.md"
     assert main(["--root", str(tmp_path), "--shapes", str(out), "--parent", parent]) == 0
@@ -234,11 +234,12 @@ def test_the_shapes_table_groups_by_shape_shows_the_seeds_range_and_the_steps_ea
     rows = [ln.split(" | ") for ln in text.splitlines() if ln.startswith("| `")]
     assert [r[0] for r in rows] == ["| `default`", "| `stride_4`"]
     head = next(ln for ln in text.splitlines() if ln.startswith("| shape")).split(" | ")
-    col = {name: head.index(name) for name in ("A ADE / CV", "A steps", "A CL score", "A Δ ADE / CV",
-                                                "A Δ CL score |")}
+    col = {name: head.index(name) for name in ("A ADE / CV", "A steps", "A CL score", "A CL stuck", "A CL red light",
+                                                "A Δ ADE / CV", "A Δ CL score |")}
     assert rows[0][col["A ADE / CV"]] == "0.550 (0.500–0.600, n=2)" and rows[0][col["A steps"]] == "600"
     assert rows[1][col["A steps"]] == "300" and rows[1][col["A Δ ADE / CV"]] == "+0.250"
     assert rows[1][col["A CL score"]] == "0.200" and rows[1][col["A Δ CL score |"]] == "-0.250 |"  # closed loop too
+    assert rows[0][col["A CL stuck"]] == "0.050" and rows[0][col["A CL red light"]] == "–"  # what each failed by
     assert "stride 4 instead of 8" in rows[1][1]  # what it changes: the shape file's own comment
 
 
