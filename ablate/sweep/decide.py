@@ -185,6 +185,23 @@ def _keep(b: Bundle, store, before: set[str], s: Settings, stop: threading.Event
             log.warning("could not keep this round's finished runs yet: %s", err)
 
 
+def same_code(b: Bundle, bundle: Path) -> None:
+    """Refuse, before anything trains, a study whose runs were computed by other computing code than this
+    checkout's (ablate.identity.COMPUTING): its claims would refuse to pair the new rounds with the old ones
+    (report.render.MixedCode), after the rounds had trained. any_code=true pairs them on purpose."""
+    from ablate.identity import code_digest
+
+    if b.study.get("any_code"):
+        return
+    mine, theirs = code_digest(), {r.get("code", "unknown"): r["commit"][:12] for r in b.finished()}
+    if theirs and mine not in theirs:
+        code, commit = sorted(theirs.items())[0]
+        raise StudyError(f"the bundle {bundle}'s runs were computed by other code than this checkout's (computing "
+                         f"digest {code} at commit {commit}, this checkout's {mine}): continue the study from that "
+                         f"commit (`git worktree add ../study {commit}`, then the same command there), or give "
+                         "any_code=true to pair runs of both")
+
+
 def run(s: Settings) -> int:
     from ablate import tracking
 
@@ -197,6 +214,7 @@ def run(s: Settings) -> int:
         raise StudyError(f"the bundle {s.bundle} belongs to the study `{' '.join(b.study['overrides'])}`; give the same "
                          "overrides to continue it, or another bundle=PATH for a new study")
     b.study = {**b.study, **study, **({"any_code": True} if s.any_code else {})}
+    same_code(b, s.bundle)
     store = tracking.open_store(tracking.TrackingConfig(root=s.root))
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     results = evaluate(b)

@@ -51,6 +51,23 @@ def test_the_study_refuses_what_it_chooses_itself_and_bad_settings():
         parse(["experiment=ablation", "max_seeds=many"])
 
 
+def test_a_study_computed_by_other_code_is_refused_before_anything_trains(tmp_path):
+    """Its new rounds could not be paired with its old ones (report.render.MixedCode): the study says which commit
+    to continue it from, unless any_code=true pairs them on purpose."""
+    from ablate.identity import code_digest
+    from ablate.report.bundle import Bundle
+
+    def bundle(code: str, **study) -> Bundle:
+        return Bundle(runs=[{"status": "FINISHED", "code": code, "commit": "45a5653665ed" + "0" * 28}], study=study)
+
+    with pytest.raises(StudyError, match=r"computing digest 000000000000 at commit 45a5653665ed.*git worktree add "
+                                         r"\.\./study 45a5653665ed"):
+        decide.same_code(bundle("0" * 12), tmp_path)
+    decide.same_code(bundle("0" * 12, any_code=True), tmp_path)  # on purpose
+    decide.same_code(bundle(code_digest()), tmp_path)  # this checkout's own
+    decide.same_code(Bundle(), tmp_path)  # a new study
+
+
 def test_a_row_label_trains_runs_labelled_as_that_row(monkeypatch):
     """A claim's side may be a row of its own (`B · recipe=sequential_init`): the study's ablate-train call gives its
     runs that label, as the sweep's jobs compute it (run_label over the job's overrides and the swept keys)."""
