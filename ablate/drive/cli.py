@@ -117,7 +117,7 @@ def drive_run(name: str, app, model, cl, out: Path):
         rates = evaluate.suites([*evaluate.reference_policies(cl.references), policy], world, app.data.test.seed_start, cl)
         for who, m in rates.items():
             metrics.update(m if who == name else {k.replace("closed_loop.", f"closed_loop_ref.{who}.", 1): x
-                                                  for k, x in m.items()})
+                                                  for k, x in m.items() if ".fail." not in k})  # theirs: printed
         text += "\n\nstress suites, the share of scenes passed:\n" + evaluate.suite_table(rates, cl.suites)
     per_scene = {f"closed_loop_{m}": np.array([r[m] for r in mine.rows], np.float32) for m in METRICS}
     per_scene["closed_loop_kind"] = np.array([KINDS.index(k) for k in sc.kinds], np.int64)  # for `where: <kind>`

@@ -141,10 +141,14 @@ def suites(policies: list[Policy], world: WorldConfig, first_seed: int, cfg: Clo
 
 
 def suite_table(rates: dict[str, dict[str, float]], names: list[str]) -> str:
-    """Pass rates per policy (rows) and suite (columns), Markdown."""
-    lines = ["| policy | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
-    for policy, m in rates.items():
-        lines.append(f"| {policy} | " + " | ".join(f"{m[f'closed_loop.suite.{n}.pass']:.2f}" for n in names) + " |")
+    """Pass rates per policy (rows) and suite (columns), then why their drives failed, Markdown."""
+    from ablate.drive.suites import why_cell
+
+    head = ["| policy | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    lines = [*head, *(f"| {policy} | " + " | ".join(f"{m[f'closed_loop.suite.{n}.pass']:.2f}" for n in names) + " |"
+                      for policy, m in rates.items())]
+    lines += ["", "why the drives failed, the share of scenes by each reason (a drive can fail by several):", *head]
+    lines += [f"| {policy} | " + " | ".join(why_cell(n, m.get) for n in names) + " |" for policy, m in rates.items()]
     return "\n".join(lines)
 
 

@@ -17,7 +17,7 @@ condition (recover: within `RECOVERED_M` of the lane's centre at the end).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -95,17 +95,40 @@ def specs(name: str, world: WorldConfig, first_seed: int, n: int) -> list[Scenar
     return out
 
 
-def passed(name: str, row: dict[str, float], drive: Driven) -> bool:
-    """Whether one judged drive (`rules.judge`'s row) passed its suite."""
-    if any(row[r] for r in PASS_RULES) or row["progress"] < MIN_PROGRESS:
-        return False
+def failures(name: str, row: dict[str, float], drive: Driven) -> list[str]:
+    """Why one judged drive (`rules.judge`'s row) failed its suite: the PASS_RULES it broke, "progress" (under
+    MIN_PROGRESS of the expert's), "not_recovered" (recover: off the lane's centre at the end); [] where it passed."""
+    why = [r for r in PASS_RULES if row[r]] + (["progress"] if row["progress"] < MIN_PROGRESS else [])
     if SUITES[name].perturbed:
         _, d = drive.ego.path.project(drive.tracks[0, drive.step][None, :2])
-        return bool(abs(float(d[0])) <= RECOVERED_M)
-    return True
+        why += [] if abs(float(d[0])) <= RECOVERED_M else ["not_recovered"]
+    return why
+
+
+def passed(name: str, row: dict[str, float], drive: Driven) -> bool:
+    """Whether one judged drive passed its suite."""
+    return not failures(name, row, drive)
+
+
+def reasons(name: str) -> tuple[str, ...]:
+    """What a drive of the suite can fail by (`failures`)."""
+    return (*PASS_RULES, "progress", *(("not_recovered",) if SUITES[name].perturbed else ()))
 
 
 def pass_rates(name: str, rows: list[dict[str, float]], drives: Sequence[Driven]) -> dict[str, float]:
-    """`closed_loop.suite.<name>.pass` (the share of its scenes passed) and `.scenes`."""
-    ok = np.array([passed(name, r, d) for r, d in zip(rows, drives)], dtype=float)
-    return {f"closed_loop.suite.{name}.pass": float(ok.mean()), f"closed_loop.suite.{name}.scenes": float(len(ok))}
+    """`closed_loop.suite.<name>.pass` (the share of its scenes passed), `.scenes`, and `.fail.<reason>` for each of
+    `reasons`: the share of its scenes failed by it (a drive can fail by several)."""
+    why = [failures(name, r, d) for r, d in zip(rows, drives)]
+    out = {f"closed_loop.suite.{name}.pass": float(np.mean([not w for w in why])),
+           f"closed_loop.suite.{name}.scenes": float(len(why))}
+    return out | {f"closed_loop.suite.{name}.fail.{r}": float(np.mean([r in w for w in why])) for r in reasons(name)}
+
+
+def why_cell(name: str, rate: Callable[[str], float | None]) -> str:
+    """A suite's reasons of failure for one policy, the commonest first ("stuck 0.40, red_light 0.30"): `rate(key)`
+    is its `closed_loop.suite.<name>.fail.<reason>` (None where not logged); "–" where none was, "none" where none
+    failed."""
+    got = [(r, x) for r in reasons(name) if (x := rate(f"closed_loop.suite.{name}.fail.{r}")) is not None]
+    if not got:
+        return "–"
+    return ", ".join(f"{r} {x:.2f}" for r, x in sorted(got, key=lambda rx: -rx[1]) if x > 0) or "none"

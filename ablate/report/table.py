@@ -72,6 +72,7 @@ OPEN_CLOSED = ("val.ade", "closed_loop.score", "val.closed_loop.score")
 MIN_RUNS_RANKED = 5
 REFERENCE_NAMES = {"expert": "expert (reference)", "cv": "constant velocity (reference)", "idm": "IDM (reference)"}
 SUITE = re.compile(r"suite\.(\w+)\.pass")  # a stress suite's pass rate (ablate/drive/suites.py)
+FAILED = re.compile(r"suite\.(\w+)\.fail\.\w+")  # the share of its scenes failed by one reason
 # also reported per scenario kind: test.cause_lift.<kind>; "nonroad": every sample whose cause is not the road
 BY_KIND = ("test.cause_lift", "test.cause_hit", "test.ade_ratio", "test.cause_lift_over_baseline",
            "test.road_ahead_cause_lift", "test.road_ahead_cause_hit")
@@ -219,7 +220,7 @@ def build(records: list[dict]) -> Report:
             who, m = v, k.removeprefix("closed_loop.")  # the run's own drive; its references' are prefixed
             if k.startswith("closed_loop_ref."):
                 who, _, m = k.removeprefix("closed_loop_ref.").partition(".")
-            if k.startswith(("closed_loop.", "closed_loop_ref.")) and (m in CLOSED_LOOP or SUITE.fullmatch(m)) \
+            if k.startswith(("closed_loop.", "closed_loop_ref.")) and (m in CLOSED_LOOP or SUITE.fullmatch(m) or FAILED.fullmatch(m)) \
                     and math.isfinite(x):
                 closed.setdefault(who, {}).setdefault(m, Cell([])).values.append(x)
     per_run = [{k: r["metrics"][k] for k in OPEN_CLOSED if math.isfinite(r["metrics"].get(k, math.nan))}
@@ -410,6 +411,21 @@ def closed_loop(rep: Report) -> str:
                 "| policy | " + " | ".join(suites) + " |", "|---|" + "---|" * len(suites)]
         out += [f"| {REFERENCE_NAMES.get(w, w)} | " + " | ".join(fmt(rep.closed[w].get(f"suite.{n}.pass")) for n in suites)
                 + " |" for w in order if any(f"suite.{n}.pass" in rep.closed[w] for n in suites)]
+        failed = [w for w in order if any(FAILED.fullmatch(k) for k in rep.closed[w])]
+        if failed:
+            from ablate.drive.suites import why_cell
+
+            out += ["", "why the drives failed: the share of each suite's scenes by each reason (a drive can fail by "
+                    "several; ablate/drive/suites.py)", "", "| policy | " + " | ".join(suites) + " |",
+                    "|---|" + "---|" * len(suites)]
+            for w in failed:
+                cells = rep.closed[w]
+
+                def rate(key: str, cells: dict[str, Cell] = cells) -> float | None:
+                    c = cells.get(key.removeprefix("closed_loop."))
+                    return c.mean if c is not None else None
+
+                out.append(f"| {REFERENCE_NAMES.get(w, w)} | " + " | ".join(why_cell(n, rate) for n in suites) + " |")
     if ranked := open_vs_closed(rep):
         out += ["", ranked]
     return "\n".join(out)

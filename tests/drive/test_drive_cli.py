@@ -57,11 +57,15 @@ def test_the_stress_suites_drive_the_expert_and_the_policy_and_print_their_pass_
     rc, out, err = drive(capsys, "--policy", "idm", "--scenes", "2", "--horizon", "4", "--suite", "nudge,red_light",
                          "closed_loop.suite_scenes=3", f"tracking.root={tmp_path}")
     assert rc == 0, err
-    suites = out.split("stress suites")[1]
+    suites, why = out.split("stress suites")[1].split("why the drives failed")
     assert "| policy | nudge | red_light |" in suites
-    rows = {ln.split("|")[1].strip(): ln.split("|")[2:4] for ln in suites.splitlines() if ln.startswith("| ")
-            and "policy" not in ln}
-    assert set(rows) == {"expert", "idm"} and [x.strip() for x in rows["expert"]] == ["1.00", "1.00"]
+
+    def rows(text):
+        return {ln.split("|")[1].strip(): [x.strip() for x in ln.split("|")[2:4]] for ln in text.splitlines()
+                if ln.startswith("| ") and "policy" not in ln}
+
+    assert set(rows(suites)) == {"expert", "idm"} and rows(suites)["expert"] == ["1.00", "1.00"]
+    assert rows(why)["expert"] == ["none", "none"]  # what failed, the commonest first: the expert fails nothing
 
 
 @pytest.mark.slow  # 8 panel scenes driven for the strips, besides the run's own: about 20 s

@@ -87,3 +87,21 @@ def test_idm_follows_stops_for_red_and_at_stop_signs_but_does_not_yield_to_oncom
         assert m["stop_sign"] == 0
     turns = judged("unprotected_turn", lambda s: True, n=8)
     assert any(m["collision_at_fault"] for m in turns)  # it does not look at cross traffic: the baseline it is
+
+
+def test_a_failed_drive_says_why_and_the_rates_count_each_reason():
+    specs = suites.specs("recover", WORLD, FIRST, 2)
+    ref = run(specs, WORLD, Expert(), HORIZON_S)
+    cv = run(specs, WORLD, ConstantVelocity(), HORIZON_S)
+    rows = [judge(d, r) for d, r in zip(cv, ref)]
+    why = [suites.failures("recover", r, d) for r, d in zip(rows, cv)]
+    assert all(why) and all(set(w) <= set(suites.reasons("recover")) for w in why)
+    assert all(("offroad" in w) == bool(r["offroad"]) for w, r in zip(why, rows))
+    rates = suites.pass_rates("recover", rows, cv)
+    assert rates["closed_loop.suite.recover.pass"] == 0.0
+    for reason in suites.reasons("recover"):
+        assert rates[f"closed_loop.suite.recover.fail.{reason}"] == np.mean([reason in w for w in why])
+    cell = suites.why_cell("recover", rates.get)
+    assert cell.split(",")[0].split()[0] in why[0] + why[1]
+    assert suites.why_cell("nudge", rates.get) == "–"  # nothing of nudge logged
+    assert suites.failures("recover", judge(ref[0], ref[0]), ref[0]) == []  # the expert: nothing to say

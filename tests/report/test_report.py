@@ -178,11 +178,18 @@ def test_the_closed_loop_table_puts_the_references_first_and_reads_the_runs_own_
             run.log_metrics({"closed_loop.score": score, "closed_loop.score.cruise": 0.9, "closed_loop_ref.expert.score": 0.96,
                              "closed_loop_ref.cv.score": 0.3 + seed / 10, "closed_loop_ref.idm.score": 0.8, "test.ade": 1.0,
                              "closed_loop.suite.nudge.pass": 0.25 * seed, "closed_loop.suite.nudge.scenes": 20,
+                             "closed_loop.suite.nudge.fail.stuck": 0.5 - 0.25 * seed,
+                             "closed_loop.suite.nudge.fail.collision_at_fault": 0.5, "closed_loop.suite.nudge.fail.offroad": 0.0,
                              "closed_loop_ref.idm.suite.nudge.pass": 0.4, "closed_loop_ref.expert.suite.nudge.pass": 1.0}, 3)
     end_run(store, parent)
     rep = collect(store, parent)
-    assert set(rep.closed) == {"F", "expert", "cv", "idm"} and set(rep.closed["F"]) == {"score", "suite.nudge.pass"}
+    assert set(rep.closed) == {"F", "expert", "cv", "idm"}
+    assert set(rep.closed["F"]) == {"score", "suite.nudge.pass", "suite.nudge.fail.stuck",
+                                    "suite.nudge.fail.collision_at_fault", "suite.nudge.fail.offroad"}
     table, suites = closed_loop(rep).split("stress suites")
+    suites, why = suites.split("why the drives failed")
+    assert [ln for ln in why.splitlines() if ln.startswith("| ") and "policy" not in ln] == [
+        "| F | collision_at_fault 0.50, stuck 0.38 |"]  # the means over seeds, the commonest first, none at 0
     lines = [ln for ln in table.splitlines() if ln.startswith("| ") and "policy" not in ln]
     assert [ln.split("|")[1].strip() for ln in lines] == ["expert (reference)", "constant velocity (reference)",
                                                           "IDM (reference)", "F"]
