@@ -343,15 +343,23 @@ def _in_pool(chunks: list[tuple], workers: int, bar) -> list[dict]:
             metas += out
             bar.update(len(out))
     except BrokenProcessPool:
-        raise OSError("a process building the dataset cache died (killed, or out of memory); run the same "
-                                 "command again, with data.workers=1 to see its error") from None
-    except BaseException:
-        for proc in list(getattr(pool, "_processes", {}).values()):  # do not wait for chunks nobody will read
-            proc.terminate()
-        raise
+        raise OSError(WORKER_DIED) from None
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        stop_pool(pool)
     return metas
+
+
+WORKER_DIED = ("a process building the dataset cache died (killed, or out of memory); run the same command again, "
+               "with data.workers=1 to see its error")
+
+
+def stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Stop a build's pool at once, whether it finished or not: no chunk is waited for that nobody will read."""
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        proc.terminate()
+    # a chunk still being fed to a terminated worker would block this process's exit on the full pipe
+    pool._call_queue.cancel_join_thread()  # type: ignore[attr-defined]
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _finish(tmp: Path, key: str, info: dict, seconds: float) -> None:

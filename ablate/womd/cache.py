@@ -29,7 +29,17 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ablate.data.cache import DATA_VERSION, array_specs, cached, code_digest, npy_header, scene_record, write_meta
+from ablate.data.cache import (
+    DATA_VERSION,
+    WORKER_DIED,
+    array_specs,
+    cached,
+    code_digest,
+    npy_header,
+    scene_record,
+    stop_pool,
+    write_meta,
+)
 from ablate.data.config import SPLITS, DataConfig, WomdConfig
 from ablate.raster import RasterConfig
 from ablate.womd.convert import Counts, scene_id, to_scene
@@ -132,16 +142,9 @@ def _chunks(files: list[Path], world: WorldConfig, raster: RasterConfig, keep, w
         while pending:
             yield pending.popleft().result()
     except BrokenProcessPool:
-        raise OSError("a process building the dataset cache died (killed, or out of memory); run the same "
-                      "command again, with data.workers=1 to see its error") from None
+        raise OSError(WORKER_DIED) from None
     finally:
-        for f in pending:
-            f.cancel()
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            proc.terminate()
-        # a chunk still being fed to a terminated worker would block this process's exit on the full pipe
-        pool._call_queue.cancel_join_thread()  # type: ignore[attr-defined]
-        pool.shutdown(wait=True, cancel_futures=True)
+        stop_pool(pool)
 
 
 def _write(tmp: Path, world: WorldConfig, raster: RasterConfig, data: DataConfig, split: str, files: list[Path],
