@@ -419,13 +419,8 @@ def closed_loop(rep: Report) -> str:
                     "several; ablate/drive/suites.py)", "", "| policy | " + " | ".join(suites) + " |",
                     "|---|" + "---|" * len(suites)]
             for w in failed:
-                cells = rep.closed[w]
-
-                def rate(key: str, cells: dict[str, Cell] = cells) -> float | None:
-                    c = cells.get(key.removeprefix("closed_loop."))
-                    return c.mean if c is not None else None
-
-                out.append(f"| {REFERENCE_NAMES.get(w, w)} | " + " | ".join(why_cell(n, rate) for n in suites) + " |")
+                means = {f"closed_loop.{k}": c.mean for k, c in rep.closed[w].items()}
+                out.append(f"| {REFERENCE_NAMES.get(w, w)} | " + " | ".join(why_cell(n, means.get) for n in suites) + " |")
     if ranked := open_vs_closed(rep):
         out += ["", ranked]
     return "\n".join(out)
