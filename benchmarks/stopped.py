@@ -5,7 +5,7 @@ closed loop sees such a past; where the training set almost never goes on from o
     python benchmarks/stopped.py [--split train] [--rest-mps 0.3] [--moved-m 1.0] [overrides ...]
 
 The split's cache is read (built first where it is missing, as ablate-train would); the overrides are ablate-train's
-(data=, world.*).
+(data=, world.*); `recipe=departures` counts the training set that mines its seeds' departures from rest.
 """
 
 from __future__ import annotations
@@ -18,10 +18,12 @@ import numpy as np
 
 
 def main() -> None:
+    from ablate.data.cache import REST_MPS, SET_OFF_M
+
     p = argparse.ArgumentParser()
     p.add_argument("--split", default="train", choices=("train", "val", "test"))
-    p.add_argument("--rest-mps", type=float, default=0.3, help="at rest: every past frame slower than this")
-    p.add_argument("--moved-m", type=float, default=1.0, help="went on: this far ahead at the future's last step")
+    p.add_argument("--rest-mps", type=float, default=REST_MPS, help="at rest: every past frame slower than this")
+    p.add_argument("--moved-m", type=float, default=SET_OFF_M, help="went on: this far ahead at the future's last step")
     p.add_argument("overrides", nargs="*")
     a = p.parse_args()
 

@@ -37,7 +37,8 @@ from ablate.data.config import SAMPLE_KINDS, DataConfig, SplitConfig
 from ablate.fs import FULL, ensure_writable, locked
 from ablate.raster import RasterConfig, Renderer, channel_names, target_names
 from ablate.raster.render import to_ego_frame
-from ablate.world import CAUSE_KINDS, WorldConfig, generate
+from ablate.world import CAUSE_KINDS, Scene, WorldConfig, episode, generate
+from ablate.world.scene import MAX_EPISODE_S
 
 DATA_VERSION = 1  # bump when the cache's layout changes
 
@@ -77,13 +78,42 @@ def array_specs(world: WorldConfig, raster: RasterConfig) -> dict[str, tuple[tup
 
 def cache_key(world: WorldConfig, raster: RasterConfig, split: SplitConfig) -> str:
     blob = json.dumps({"world": dataclasses.asdict(world), "raster": dataclasses.asdict(raster),
-                       "seeds": [split.seed_start, split.n], "version": DATA_VERSION, "code": CODE_DIGEST}, sort_keys=True)
+                       "seeds": [split.seed_start, split.n], "departures": split.departures, "version": DATA_VERSION, "code": CODE_DIGEST}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def sample_record(seed: int, world: WorldConfig, raster: RasterConfig) -> tuple[dict[str, np.ndarray | int], dict]:
+REST_MPS = 0.3  # at rest: every past frame slower than this
+SET_OFF_M = 1.0  # set off: this far along the route by the plan's last step
+DEPARTURE_STREAM = 0xD3  # the random stream, beside the seed's world, that picks a seed's departure
+
+
+def sample_record(seed: int, world: WorldConfig, raster: RasterConfig,
+                  departures: float = 0.0) -> tuple[dict[str, np.ndarray | int], dict]:
     """Everything a cache stores about one seed: arrays and a JSON-able description."""
-    return scene_record(generate(seed, world), raster)
+    return scene_record(sample_scene(seed, world, departures), raster)
+
+
+def sample_scene(seed: int, world: WorldConfig, departures: float = 0.0) -> Scene:
+    """A seed's sample: its scene at t = 0; or, with probability `departures`, its expert's episode where the
+    expert sets off from rest (at rest over its whole past, on by SET_OFF_M at its plan's end), where it does.
+
+    A sample at t = 0 almost never shows a stopped expert going on (benchmarks/stopped.py: 1 of 70 waiting at red
+    lights), so a policy that has stopped learns to stay; mining the episode for those moments adds them, as a driving
+    log's every frame would."""
+    if departures > 0.0:
+        rng = np.random.default_rng([seed, DEPARTURE_STREAM])
+        if rng.random() < departures:
+            ep = episode(seed, world, MAX_EPISODE_S)
+            frames = departure_frames(ep)
+            return ep.at(int(rng.choice(frames)) if frames else ep.sim.now)  # at t = 0, the seed's own sample
+    return generate(seed, world)
+
+
+def departure_frames(scene: Scene) -> list[int]:
+    """The frames of a scene's episode at which its expert sets off from rest."""
+    v, s = scene.sim.tracks[0, :, 3], scene.sim.ego_s
+    past, k = scene.cfg.past_frames, scene.cfg.future_steps
+    return [i for i in scene.frames if v[i - past + 1 : i + 1].max() < REST_MPS and s[i + k] - s[i] > SET_OFF_M]
 
 
 def scene_record(scene, raster: RasterConfig) -> tuple[dict[str, np.ndarray | int], dict]:
@@ -104,7 +134,7 @@ def scene_record(scene, raster: RasterConfig) -> tuple[dict[str, np.ndarray | in
     arrays: dict[str, np.ndarray | int] = {"inputs": r.inputs, "targets": r.targets, "ego_past": r.ego_past, "ego_future": r.ego_future,
               "objects_future": objects, "objects_valid": valid, "kind": SAMPLE_KINDS.index(scene.kind),
               "cause_kinds": kinds, "seed": seed}
-    meta = {"seed": seed, "kind": scene.kind, "mode": scene.mode,
+    meta = {"seed": seed, "kind": scene.kind, "mode": scene.mode, "t_s": round(scene.time_s, 3),
             "causes": [{"kind": c.kind, "object_id": c.object_id,
                         "polygons_ego_m": [np.round(to_ego_frame(pose, np.c_[p, np.zeros(len(p))])[:, :2], 3).tolist()
                                            for p in c.polygons]} for c in causes]}
@@ -120,7 +150,7 @@ def _data_offset(path: Path) -> int:
 
 
 def _build_chunk(args: tuple) -> list[dict]:
-    folder, world, raster, seeds, offset = args
+    folder, world, raster, seeds, offset, departures = args
     import cv2
 
     cv2.setNumThreads(1)  # one process per core
@@ -130,7 +160,7 @@ def _build_chunk(args: tuple) -> list[dict]:
         starts = {name: _data_offset(Path(folder) / f"{name}.npy") for name in specs}
         metas = []
         for k, seed in enumerate(seeds):
-            arrays, meta = sample_record(seed, world, raster)
+            arrays, meta = sample_record(seed, world, raster, departures)
             for name, value in arrays.items():
                 shape, dtype = specs[name]
                 row = np.ascontiguousarray(np.asarray(value, dtype=dtype).reshape(shape))
@@ -288,7 +318,7 @@ def _write(tmp: Path, world: WorldConfig, raster: RasterConfig, split: SplitConf
     workers = workers or os.cpu_count() or 1
     seeds = list(split.seeds)
     size = max(1, min(64, n // (workers * 4) or 1))
-    chunks = [(str(tmp), world, raster, seeds[i : i + size], i) for i in range(0, n, size)]
+    chunks = [(str(tmp), world, raster, seeds[i : i + size], i, split.departures) for i in range(0, n, size)]
     metas: list[dict] = []
     bar = tqdm(total=n, desc=f"building {name} ({n} samples, {workers} proc)", unit="sample", disable=not progress,
                leave=False)

@@ -17,9 +17,12 @@ SOURCES = ("world", "womd")  # the procedural world (ablate/world/), the Waymo O
 
 @dataclass
 class SplitConfig:
-    RANGES: ClassVar[dict[str, str]] = {"seed_start": ">= 0", "n": ">= 1"}
+    RANGES: ClassVar[dict[str, str]] = {"seed_start": ">= 0", "n": ">= 1", "departures": "[0, 1]"}
     seed_start: int = 0
     n: int = 256
+    # share of the seeds sampled where their expert sets off from rest (ablate/data/cache.py, sample_scene), not
+    # at t = 0; training only: validation and test are sampled at t = 0, so that every study's scores compare
+    departures: float = 0.0
 
     @property
     def seeds(self) -> range:
@@ -114,6 +117,14 @@ class DataConfig:
                 raise ValueError(f"data.{name}.n must be at least 1, got {sp.n}")
             if sp.seed_start < 0:
                 raise ValueError(f"data.{name}.seed_start must be >= 0, got {sp.seed_start}")
+            if not 0.0 <= sp.departures <= 1.0:
+                raise ValueError(f"data.{name}.departures must lie in [0, 1], got {sp.departures}")
+            if sp.departures and name != "train":
+                raise ValueError(f"data.{name}.departures={sp.departures}: only training samples may be mined for "
+                                 f"departures; validation and test stay at t = 0 so that scores compare (set it to 0)")
+            if sp.departures and self.source != "world":
+                raise ValueError(f"data.{name}.departures needs the world's episodes to mine; a log's samples are "
+                                 f"its own (set it to 0 with data=womd)")
         for a, b in ((0, 1), (0, 2), (1, 2)):
             ra, rb = getattr(self, SPLITS[a]).seeds, getattr(self, SPLITS[b]).seeds
             if ra.start < rb.stop and rb.start < ra.stop:

@@ -1,5 +1,6 @@
 """Dataset caches: hit, corrupt -> rebuilt, interrupted -> nothing half-written, parallel == serial."""
 
+import json
 import logging
 import os
 import signal
@@ -69,11 +70,11 @@ def test_interrupted_build_leaves_no_half_cache(tmp_path, world, raster, monkeyp
     calls = []
     real = cache.sample_record
 
-    def dies_after_three(seed, w, r):
+    def dies_after_three(seed, w, r, departures):
         calls.append(seed)
         if len(calls) > 3:
             raise KeyboardInterrupt
-        return real(seed, w, r)
+        return real(seed, w, r, departures)
 
     monkeypatch.setattr(cache, "sample_record", dies_after_three)
     with pytest.raises(KeyboardInterrupt):
@@ -147,3 +148,28 @@ def test_perturbed_starts_only_in_training(world):
     data = DataConfig(perturb_train=0.5)
     assert split_world(world, data, "train").perturb.prob == 0.5
     assert split_world(world, data, "val").perturb.prob == 0.0 and split_world(world, data, "test").perturb.prob == 0.0
+
+
+def test_departures_mine_the_episode_where_the_expert_sets_off(tmp_path, world, raster):
+    """departures=1: every seed whose expert's episode sets off from rest is sampled there (its past at rest, its
+    plan moving on), every other seed is its own sample at t = 0, byte for byte; and the cache is another one."""
+    at_t0 = build(world, raster, SPLIT, tmp_path, "train", workers=1, progress=False)
+    mined_split = SplitConfig(SPLIT.seed_start, SPLIT.n, departures=1.0)
+    mined = build(world, raster, mined_split, tmp_path, "train", workers=1, progress=False)
+    assert mined != at_t0
+    times = [json.loads(line)["t_s"] for line in (mined / "meta.jsonl").read_text().splitlines()]
+    a, b = _arrays(at_t0), _arrays(mined)
+    moved = [i for i, t in enumerate(times) if t > 0]
+    assert moved, "seeds 500-505 hold stop-sign and crosswalk departures"
+    for i, t in enumerate(times):
+        if t > 0:
+            assert b["ego_past.npy"][i, :, 3].max() < cache.REST_MPS and b["ego_future.npy"][i, -1, 0] > cache.SET_OFF_M
+        else:
+            assert all(np.array_equal(a[k][i], b[k][i]) for k in a)
+
+
+def test_departures_only_in_training():
+    with pytest.raises(ValueError, match="data.val.departures=0.5: only training samples"):
+        DataConfig(val=SplitConfig(1_000_000, 10, departures=0.5))
+    with pytest.raises(ValueError, match=r"data.train.departures must lie in \[0, 1\]"):
+        DataConfig(train=SplitConfig(0, 10, departures=1.5))
