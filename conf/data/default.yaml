@@ -5,6 +5,7 @@ workers: 0
 # affords (docs/recipe.md, lever `robustness`): off by default, one override away
 past_dropout: 0.0
 perturb_train: 0.0
-train: {seed_start: 0, n: 8000}
+# departures: the share of training seeds sampled where their expert sets off from rest (recipe=departures)
+train: {seed_start: 0, n: 8000, departures: 0.0}
 val: {seed_start: 1000000, n: 250}
 test: {seed_start: 2000000, n: 1000}
