@@ -2,7 +2,7 @@
 root: runs/cache
 workers: 0
 # ChauffeurNet's robustness tricks (past-pose dropout, perturbed starts) cost accuracy at the budgets a CPU
-# affords (docs/recipe.md, lever `robustness`): off by default, one override away
+# affords (docs/findings.md, the recipe at the ablation budget: lever `robustness`): off by default, one override away
 past_dropout: 0.0
 perturb_train: 0.0
 # departures: the share of training seeds sampled where their expert sets off from rest (recipe=departures)
