@@ -385,9 +385,16 @@ WORKER_DIED = ("a process building the dataset cache died (killed, or out of mem
 
 def stop_pool(pool: ProcessPoolExecutor) -> None:
     """Stop a build's pool at once, whether it finished or not: no chunk is waited for that nobody will read."""
-    for proc in list(getattr(pool, "_processes", {}).values()):
-        proc.terminate()
-    # a chunk still being fed to a terminated worker would block this process's exit on the full pipe
+    procs = list(getattr(pool, "_processes", {}).values())
+    for proc in procs:
+        proc.kill()
+    for proc in procs:
+        proc.join()
+    # a worker killed while it sent its chunk leaves half a message in the result pipe, and the pool's manager thread
+    # would wait for the rest forever: with this process's end of the pipe closed too, that read ends (EOF), which the
+    # manager takes for a broken pool and stops
+    pool._result_queue._writer.close()  # type: ignore[attr-defined]
+    # a chunk still being fed to a killed worker would block this process's exit on the full pipe
     pool._call_queue.cancel_join_thread()  # type: ignore[attr-defined]
     pool.shutdown(wait=True, cancel_futures=True)
 

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +22,32 @@ SPLIT = SplitConfig(seed_start=500, n=6)
 
 def _arrays(folder):
     return {p.name: np.load(p) for p in sorted(folder.glob("*.npy"))}
+
+
+STOPPED_MID_SEND = """
+import multiprocessing as mp, sys, time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+sys.path.insert(0, sys.argv[1])
+from helpers.process import half_a_chunk
+from ablate.data.cache import stop_pool
+pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
+pool.submit(half_a_chunk, sys.argv[2])
+while not Path(sys.argv[2]).exists():
+    time.sleep(0.05)
+time.sleep(0.5)  # the pool's manager thread is reading the message by now
+stop_pool(pool)
+print("stopped")
+"""
+
+
+def test_a_pool_stopped_while_a_worker_sends_its_chunk_stops_and_exits(tmp_path):
+    """A build stopped early (a bad shard, an interrupt) kills its workers; one killed mid-send leaves half a
+    message in the result pipe, which the pool's manager thread must not wait on for ever."""
+    tests = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, "-c", STOPPED_MID_SEND, str(tests), str(tmp_path / "sent")], capture_output=True,
+                       text=True, timeout=300)  # a stop that hangs fails here
+    assert r.returncode == 0 and r.stdout.strip() == "stopped", r.stderr[-2000:]
 
 
 def test_build_then_hit(tmp_path, world, raster, monkeypatch):

@@ -45,3 +45,16 @@ class Running:
 def run(tmp: Path, args: list[str]) -> tuple[int, str]:
     r = Running(tmp, args)
     return r.finish(), r.output
+
+
+def half_a_chunk(flag: str) -> None:
+    """In a worker of a ProcessPoolExecutor: begin sending a result that never ends (as a worker killed while it sends
+    its chunk leaves it), touch `flag`, then wait to be stopped."""
+    import gc
+    import struct
+    from multiprocessing.queues import SimpleQueue
+
+    results = next(o for o in gc.get_objects() if isinstance(o, SimpleQueue))
+    results._writer._send(struct.pack("!i", 1 << 20) + bytes(16))  # a 1 MiB message's header and its first 16 bytes
+    Path(flag).touch()
+    time.sleep(3600)
