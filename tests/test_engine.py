@@ -307,6 +307,7 @@ def test_the_subset_metrics_are_the_per_sample_values_averaged_over_each_subset(
             assert math.isclose(ev[prefix + k], float(samples[k][sel].mean()), rel_tol=1e-5), prefix + k
 
 
+@pytest.mark.slow  # seconds: the fast tier stays under two minutes
 def test_freed_memory_is_held_for_reuse_instead_of_faulted_in_again():
     """`hold_freed_memory` (fit calls it on a CPU): buffers freed and allocated again come back from the heap, so
     touching them costs no page faults; under glibc's starting thresholds (128 KiB, set explicitly: glibc raises its

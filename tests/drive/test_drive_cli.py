@@ -113,6 +113,14 @@ def test_on_validation_the_controller_previews_are_compared_and_logged_to_no_run
     assert not [k for k in store.client.get_run(child.run_id).data.metrics if "closed_loop" in k]  # a what-if: no record
 
 
+@pytest.fixture(scope="module")
+def store(tmp_path_factory) -> dict[str, str]:
+    """One store for the bad inputs that read one: a sweep's parent with a FINISHED child of A, and a run of A whose
+    checkpoint is F's (made once: each store's creation costs seconds)."""
+    root = tmp_path_factory.mktemp("store")
+    return {"root": f"tracking.root={root}", "parent": swept_run(root), "mismatch": logged_run(root, "A", weights_of="F")}
+
+
 @pytest.mark.parametrize("case, want", [
     ("preview_on_test", "done on validation: add --split val"),
     ("val_reference", "--split val compares trained runs"),
@@ -125,18 +133,18 @@ def test_on_validation_the_controller_previews_are_compared_and_logged_to_no_run
     ("parent", "has no FINISHED trained child"),
     ("suite", "closed_loop.suites: unknown suite 'nudgee'; choose from nudge, recover"),
 ])
-def test_bad_input_gets_one_line_and_exit_2(capsys, tmp_path, case, want):
-    root = f"tracking.root={tmp_path}"
-    argv = {"unknown": ["--policy", "deadbeef", root],
+def test_bad_input_gets_one_line_and_exit_2(capsys, tmp_path, store, case, want):
+    root, stored = f"tracking.root={tmp_path}", store["root"]
+    argv = {"unknown": ["--policy", "deadbeef", stored],
             "zero": ["--policy", "cv", "--scenes", "0", root],
             "too_many": ["--policy", "expert", "--scenes", "9", "data.test.n=8", root],
-            "mismatch": ["--policy", logged_run(tmp_path, "A", weights_of="F") if case == "mismatch" else "", "--scenes", "2", root],
-            "parent": ["--parent", "feedface", root],
+            "mismatch": ["--policy", store["mismatch"], "--scenes", "2", stored],
+            "parent": ["--parent", "feedface", stored],
             "suite": ["--policy", "cv", "--suite", "nudgee", root],
             "preview_on_test": ["--policy", "cv", "--track-step", "2,3", root],
             "val_reference": ["--policy", "cv", "--split", "val", root],
             "preview_not_int": ["--parent", "feedface", "--split", "val", "--track-step", "2,x", root],
-            "no_row": ["--parent", swept_run(tmp_path) if case == "no_row" else "", "--label", "Z", "--split", "val", root]}[case]
+            "no_row": ["--parent", store["parent"], "--label", "Z", "--split", "val", stored]}[case]
     rc, out, err = drive(capsys, *argv)
     last = err.strip().splitlines()[-1]  # (MLflow logs its store's creation above it)
     assert rc == 2 and last.startswith("ablate-drive: ") and want in last, err

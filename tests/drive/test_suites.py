@@ -71,6 +71,7 @@ def test_recovering_means_back_at_the_lane_centre_and_constant_velocity_is_not()
     assert not any(cv)  # it keeps its heading error and leaves the lane
 
 
+@pytest.mark.slow  # seconds: the fast tier stays under two minutes
 def test_idm_follows_stops_for_red_and_at_stop_signs_but_does_not_yield_to_oncoming_turns():
     quiet = WorldConfig(distractor_vehicles=[0, 0], distractor_parked=[0, 0], distractor_pedestrians=[0, 0], mix_prob=0.0)
 

@@ -19,7 +19,8 @@ def table_rows(text: str) -> list[str]:
                                                              "| D |", "| E |", "| F |"))]
 
 
-@pytest.mark.parametrize(("doc", "bundle"), [("results.md", "study"), ("attention.md", "attention"),
+@pytest.mark.parametrize(("doc", "bundle"), [pytest.param("results.md", "study", marks=pytest.mark.slow),
+                                            ("attention.md", "attention"),
                                             pytest.param("study2.md", "study2", marks=pytest.mark.slow)])
 def test_the_committed_results_are_what_their_bundle_computes(tmp_path, doc, bundle):
     folder = ROOT / "docs" / "results" / bundle

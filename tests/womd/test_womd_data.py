@@ -83,6 +83,7 @@ def cli(*args, cwd=None):
                           timeout=600)  # a build that hangs fails here, not at the suite's limit
 
 
+@pytest.mark.slow  # the longest of the fast tier's tests: the fast tier stays under two minutes
 def test_ablate_data_builds_shows_and_verifies_a_womd_split(shards):
     args = ["data=womd", f"data.womd.path={shards / 'shards'}", f"data.root={shards / 'cache'}", "raster=smoke",
             "data.workers=2", "--quiet"]

@@ -6,13 +6,13 @@ import pytest
 from ablate.world import KINDS, WorldConfig, generate
 from helpers.invariants import violations
 
-SEEDS_PER_KIND = 40
 
-
+@pytest.mark.parametrize("seeds", [range(10), pytest.param(range(10, 40), marks=pytest.mark.slow)], ids=["first", "more"])
 @pytest.mark.parametrize("kind", KINDS)
-def test_expert_invariants_hold(kind, world):
+def test_expert_invariants_hold(kind, world, seeds):
+    """40 seeds of each kind: the first 10 in the fast tier, the rest in the slow one."""
     bad = {}
-    for seed in range(SEEDS_PER_KIND):
+    for seed in seeds:
         v = violations(generate(seed, world, kind))
         if v:
             bad[seed] = v
