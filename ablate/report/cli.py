@@ -100,6 +100,8 @@ def _from_bundle(args) -> int:
         if args.results:
             store = None
             try:
+                if not (args.uri or (Path(args.root) / "mlflow.db").exists()):  # opening one would create it empty
+                    raise TrackingError(f"none under {args.root}; --root or --uri names the study's")
                 store = open_store(TrackingConfig(uri=args.uri, root=args.root, experiment=args.experiment))
             except TrackingError as err:
                 print(f"ablate-report: no store for the panels ({err})", file=sys.stderr)

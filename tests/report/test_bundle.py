@@ -156,3 +156,16 @@ def test_runs_of_two_versions_of_the_code_are_shown_and_not_paired_unless_told()
     assert rep.claims.startswith("Not computed: the runs were computed by 2 versions of the code")
     assert "computed by commits (per row): A abc; B feedbeef" in rep.markdown
     assert render(build(b.runs), b, any_code=True).claims.startswith("| family |")
+
+
+def test_a_results_document_from_a_bundle_alone_creates_no_store(tmp_path, capsys):
+    """The panels come from a store only where one is: --root naming an empty folder leaves it empty."""
+    from ablate.report.cli import main
+
+    save(synthetic(), tmp_path / "b")
+    (tmp_path / "runs").mkdir()
+    assert main(["--results", str(tmp_path / "results.md"), "--bundle", str(tmp_path / "b"),
+                 "--root", str(tmp_path / "runs")]) == 0
+    assert "| primary |" in (tmp_path / "results.md").read_text()
+    assert not list((tmp_path / "runs").iterdir())
+    assert f"no store for the panels (none under {tmp_path / 'runs'}" in capsys.readouterr().err
