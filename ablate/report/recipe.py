@@ -46,23 +46,47 @@ STUDIES = {
 
 
 def describe(lever: str, group: str = "recipe") -> str:
-    """The first comment line of conf/<group>/<lever>.yaml after the package line: what the lever changes."""
+    """The first comment line of conf/<group>/<lever>.yaml after the package line: what the lever changes (and the
+    sweep's own setting, where the row has one)."""
+    lever, _, extra = lever.partition(" · ")
     path = CONF / group / f"{lever}.yaml"
-    if not path.exists():
-        return ""
-    lines = [ln[1:].strip() for ln in path.read_text().splitlines() if ln.startswith("#") and "@package" not in ln]
-    return lines[0] if lines else ""
+    lines = [ln[1:].strip() for ln in path.read_text().splitlines() if ln.startswith("#") and "@package" not in ln] \
+        if path.exists() else []
+    what = lines[0] if lines else ""
+    return f"{what}; here with {extra}" if extra else what
+
+
+def setting(overrides: str, group: str = "recipe") -> str:
+    """What a sweep's command line sets for every job beyond its lever, variant and seed ("data.train.departures=0.15"),
+    where that changes what the jobs compute: "" for none. Part of its rows' names where sweeps are pooled, so that
+    a lever run at another setting keeps a row of its own."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from ablate.identity import NOT_IDENTITY
+
+    own = (group, "variant", "seed", "experiment")
+    kept = []
+    for o in OverridesParser.create().parse_overrides(overrides.split()):
+        key = o.key_or_group.lstrip("+~")
+        if o.is_sweep_override() or key in own or key.startswith("hydra") or any(
+                key == n or key.startswith(n + ".") for n in NOT_IDENTITY):
+            continue
+        kept.append(o.input_line or "")
+    return " · ".join(kept)
 
 
 def collect(store, parent_id: str, group: str = "recipe") -> dict[tuple[str, str], dict[str, list[float]]]:
-    """(lever, variant) -> metric -> values over seeds, for the sweep's FINISHED children."""
+    """(lever, variant) -> metric -> values over seeds, for the sweep's FINISHED children; the lever named with the
+    sweep's own setting, if any ("departures · data.train.departures=0.15")."""
     columns = STUDIES[group].columns
     out: dict[tuple[str, str], dict[str, list[float]]] = {}
+    extra = setting(tracking.get_run(store, parent_id).tags.get("ablate.overrides", ""), group)
     for r in tracking.sweep_children(store, parent_id, finished_only=True):
         source = r
         if (reused := r.tags.get("ablate.reused_run")) is not None:
             source = tracking.get_run(store, reused)
-        key = (r.tags.get(f"ablate.choice.{group}", "default"), r.tags.get("ablate.variant", "?"))
+        lever = r.tags.get(f"ablate.choice.{group}", "default")
+        key = (f"{lever} · {extra}" if extra else lever, r.tags.get("ablate.variant", "?"))
         cells = out.setdefault(key, {k: [] for k in columns})
         for k in columns:
             x = source.metrics.get(k)

@@ -250,6 +250,32 @@ def test_the_shapes_table_groups_by_shape_shows_the_seeds_range_and_the_steps_ea
     assert "stride 4 instead of 8" in rows[1][1]  # what it changes: the shape file's own comment
 
 
+def test_a_lever_swept_at_another_setting_keeps_a_row_of_its_own(tmp_path):
+    """Two recipe sweeps pooled (`--parent X --parent Y`), the second with `data.train.departures=0.15` on its
+    command line: its runs of `departures` are a row of their own, named by that setting, not pooled with the
+    first's; where it writes (tracking.root) names nothing."""
+    from ablate.report.cli import main
+    from ablate.tracking import TrackingConfig, end_run, job_run, open_store, start_parent
+
+    store = open_store(TrackingConfig(root=str(tmp_path)))
+    commands = ["experiment=recipe recipe=default,departures variant=A tracking.root=runs/recipe",
+                "experiment=recipe recipe=departures variant=A data.train.departures=0.15 tracking.root=runs/recipe"]
+    parents = []
+    for i, command in enumerate(commands):
+        parents.append(start_parent(store, "recipe", {"ablate.overrides": command}))
+        for lever in ("default", "departures") if i == 0 else ("departures",):
+            tags = {"ablate.variant": "A", "ablate.seed": "0", "ablate.choice.recipe": lever}
+            with job_run(store, f"A-{lever}", tags, parents[-1]) as run:
+                run.log_metrics({"val.ade_ratio": 0.4 + (lever != "default") * 0.05 + i * 0.01}, 1)
+        end_run(store, parents[-1])
+    out = tmp_path / "recipe.md"
+    assert main(["--root", str(tmp_path), "--recipe", str(out), "--parent", parents[0], "--parent", parents[1]]) == 0
+    rows = {r[0].strip("| `"): r for r in (ln.split(" | ") for ln in out.read_text().splitlines() if ln.startswith("| `"))}
+    assert list(rows) == ["default", "departures", "departures · data.train.departures=0.15"]
+    assert rows["departures"][2] == "0.450 (n=1)" and rows["departures · data.train.departures=0.15"][2] == "0.460 (n=1)"
+    assert rows["departures · data.train.departures=0.15"][1].endswith("; here with data.train.departures=0.15")
+
+
 def test_a_bundle_exported_from_two_sweeps_holds_the_runs_of_both(tmp_path):
     """`ablate-report --export-bundle FOLDER --parent X --parent Y`: every parent's runs, not the first's alone."""
     from ablate.report.bundle import load
