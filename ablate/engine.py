@@ -138,11 +138,12 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
         tracker: Tracker, dt: float, checkpoint: Path | None = None, snapshot: Path | None = None,
         samples: dict[str, np.ndarray] | None = None, maps: dict[str, np.ndarray] | None = None,
         bar: bool = False, on_eval: Callable[[Driver], dict[str, float]] | None = None,
-        recovery: Recovery | None = None) -> dict[str, float]:
+        recovery: Recovery | None = None, draw: torch.Tensor | None = None) -> dict[str, float]:
     """Adam on optim.schedule; periodic validation; a final test; a checkpoint. bar: a progress bar on stderr
     (a single run at a terminal), besides the progress line every PROGRESS_S seconds. `on_eval(model)`, where
     given, adds metrics at every evaluation (the validation split's closed loop). `recovery`, where given,
     collects its rounds of expert-labelled recovery data when their steps come and mixes them into the batches.
+    `draw`, where given, weighs how often each training sample is drawn (`Batches`; data.decision_weight).
     Seed the model's construction too (`seed_everything` before `build_model`) for a repeatable run.
 
     `snapshot`: every cfg.snapshot_every steps the whole training state (weights, optimiser, schedule, data
@@ -171,7 +172,7 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
         model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.Adam(model.parameters(), lr=optim.lr, eps=optim.eps)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: optim.factor(step, cfg.steps))
-    batches = Batches(train_ds, cfg.batch_size, gen)
+    batches = Batches(train_ds, cfg.batch_size, gen, draw)
     # trainer.average_last: the mean of the weights (and buffers: BatchNorm's statistics) over the last steps
     average = torch.optim.swa_utils.AveragedModel(model, use_buffers=True) if cfg.average_last else None
     first = 1

@@ -46,7 +46,6 @@ def _finite_mean(v: torch.Tensor) -> float:
     return float(finite.mean()) if len(finite) else float("nan")
 
 
-DECISION_M = 1.0  # a sample is a decision when the expert's plan departs from constant velocity by more than this
 RATIO_FLOOR_M = 0.01  # ADE / CV is not given (NaN) where CV's ADE is below this: a standing ego, CV exact
 
 
@@ -96,7 +95,7 @@ def evaluate(model: Driver, loader, weights: LossWeights, dt: float, channels_la
         add("ade_true_cell", metrics.ade(decode.true_cell(out.offset, t.cell, grid), gt))
         add("ade_soft", metrics.ade(out.soft_waypoints, gt))
         add("speed_error_mps", metrics.implied_speed_error(out.waypoints, gt, dt))
-        add("_decision", metrics.decision(gt, cv, DECISION_M))
+        add("_decision", metrics.decision(gt, cv))
         tg = batch["targets"].float() / 255.0
         masks = metrics.box_masks(out.waypoints, out.headings, EGO_LENGTH_M, EGO_WIDTH_M, grid.size_px, grid.m_per_px,
                                   grid.ego_ahead_frac)

@@ -108,7 +108,10 @@ def constant_velocity(ego_past: torch.Tensor, steps: int, dt: float) -> torch.Te
     return torch.stack([v[:, None] * k, torch.zeros_like(v)[:, None] * k], -1)
 
 
-def decision(gt: torch.Tensor, cv: torch.Tensor, threshold_m: float = 1.0) -> torch.Tensor:
+DECISION_M = 1.0  # a sample is a decision when the expert's plan departs from constant velocity by more than this
+
+
+def decision(gt: torch.Tensor, cv: torch.Tensor, threshold_m: float = DECISION_M) -> torch.Tensor:
     """Samples where the expert's plan departs from constant velocity by more than threshold_m at some step
     (braking for a light, a lead car or a pedestrian, nudging, turning). (N, K, 2) x2 -> (N,) bool."""
     return (gt - cv).norm(dim=-1).amax(-1) > threshold_m

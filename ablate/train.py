@@ -157,6 +157,7 @@ def _parent(hc) -> str | None:
 def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str, float]:
     """Data, model, fit (resuming from the job's snapshot if there is one), checkpoint, interpretability."""
     from ablate.data import build_all
+    from ablate.data.batches import decision_weights
     from ablate.data.dataset import DrivingDataset
     from ablate.engine import MemoryTracker, fit, seed_everything
     from ablate.models import build_model
@@ -190,7 +191,8 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
                 run if run is not None else MemoryTracker(), app.world.dt_s, ckpt if run is not None else None,
                 out_dir / "snapshot.pt", samples, maps, bar=not multirun and sys.stderr.isatty(),
                 on_eval=val_drive if val_drive is not None and app.closed_loop.val_every_eval else None,
-                recovery=_recovery(app, run) if app.data.recovery.rounds else None)
+                recovery=_recovery(app, run) if app.data.recovery.rounds else None,
+                draw=decision_weights(ds["train"], app.world.dt_s, app.data.decision_weight))
     if run is None:
         return final
     run.log_artifact(ckpt, "checkpoint")

@@ -2,15 +2,34 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
+
+from ablate import metrics
+
+
+def decision_weights(ds, dt: float, weight: float) -> torch.Tensor | None:
+    """Per-sample drawing weights for `Batches`: `weight` for a decision sample, 1 for the rest (None at 1: the
+    plain shuffle). A decision is evaluation's: the expert's plan departs from constant velocity by more than
+    metrics.DECISION_M at some step (braking, yielding, nudging, turning, setting off). Read from the dataset's own
+    arrays, so that a restarted run draws the same."""
+    if weight == 1.0:
+        return None
+    past = torch.from_numpy(np.asarray(ds.arrays["ego_past"], dtype=np.float32))
+    future = torch.from_numpy(np.asarray(ds.arrays["ego_future"][..., :2], dtype=np.float32))
+    cv = metrics.constant_velocity(past, future.shape[1], dt)
+    return torch.where(metrics.decision(future, cv), weight, 1.0).double()
 
 
 class Batches:
     """Shuffled batches, epoch after epoch, with a position that can be saved and restored exactly: the
-    generator's state at the epoch's start, the epoch and the batch within it."""
+    generator's state at the epoch's start, the epoch and the batch within it. `weights` (one per sample): an
+    epoch is len(ds) draws with replacement in proportion to them instead of a permutation (data.decision_weight)."""
 
-    def __init__(self, ds, batch_size: int, gen: torch.Generator) -> None:
-        self.ds, self.batch_size, self.gen = ds, batch_size, gen
+    def __init__(self, ds, batch_size: int, gen: torch.Generator, weights: torch.Tensor | None = None) -> None:
+        if weights is not None and (len(weights) != len(ds) or not bool((weights > 0).all())):
+            raise ValueError(f"Batches: need one positive weight per sample ({len(ds)}), got {len(weights)}")
+        self.ds, self.batch_size, self.gen, self.weights = ds, batch_size, gen, weights
         self.epoch, self.pos, self.start = 0, 0, gen.get_state()
         self._perm: torch.Tensor | None = None
 
@@ -30,7 +49,8 @@ class Batches:
             self.gen.set_state(self.start)
             if hasattr(self.ds, "set_epoch"):
                 self.ds.set_epoch(self.epoch)
-            self._perm = torch.randperm(n, generator=self.gen)
+            self._perm = (torch.randperm(n, generator=self.gen) if self.weights is None else
+                          torch.multinomial(self.weights, n, replacement=True, generator=self.gen))
         idx = self._perm[self.pos * self.batch_size : (self.pos + 1) * self.batch_size]
         self.pos += 1
         return torch.utils.data.default_collate([self.ds[int(i)] for i in idx])

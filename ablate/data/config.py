@@ -3,6 +3,7 @@ Composing a config loads this alone, not the cache builder."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -74,12 +75,16 @@ class WomdConfig:
 
 @dataclass
 class DataConfig:
-    RANGES: ClassVar[dict[str, str]] = {"workers": ">= 0", "past_dropout": "[0, 1]", "perturb_train": "[0, 1]"}
+    RANGES: ClassVar[dict[str, str]] = {"workers": ">= 0", "past_dropout": "[0, 1]", "perturb_train": "[0, 1]",
+                                        "decision_weight": "> 0"}
     source: str = "world"  # or womd: logged scenes from the Waymo Open Motion Dataset (data=womd, docs/womd.md)
     root: str = "runs/cache"
     workers: int = 0  # 0: every core
     past_dropout: float = 0.0  # ChauffeurNet drops the past-poses channel of a training sample with this probability
     perturb_train: float = 0.0  # share of training samples with a perturbed start ("synthesizing the worst"); val/test never
+    # how many times as often a training sample is drawn where the expert's plan departs from constant velocity by
+    # more than 1 m (evaluation's decision samples: braking, yielding, nudging, setting off); 1: a plain shuffle
+    decision_weight: float = 1.0
     train: SplitConfig = field(default_factory=lambda: SplitConfig(0, 256))
     val: SplitConfig = field(default_factory=lambda: SplitConfig(1_000_000, 64))
     test: SplitConfig = field(default_factory=lambda: SplitConfig(2_000_000, 64))
@@ -133,5 +138,8 @@ class DataConfig:
         for k in ("past_dropout", "perturb_train"):
             if not 0.0 <= getattr(self, k) <= 1.0:
                 raise ValueError(f"data.{k} must lie in [0, 1], got {getattr(self, k)}")
+        if not (self.decision_weight > 0 and math.isfinite(self.decision_weight)):
+            raise ValueError(f"data.decision_weight must be a finite weight > 0 (1: every sample alike), got "
+                             f"{self.decision_weight}")
         if self.workers < 0:
             raise ValueError(f"data.workers must be >= 0 (0 = every core), got {self.workers}")
