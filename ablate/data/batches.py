@@ -15,8 +15,8 @@ def decision_weights(ds, dt: float, weight: float) -> torch.Tensor | None:
     arrays, so that a restarted run draws the same."""
     if weight == 1.0:
         return None
-    past = torch.from_numpy(np.asarray(ds.arrays["ego_past"], dtype=np.float32))
-    future = torch.from_numpy(np.asarray(ds.arrays["ego_future"][..., :2], dtype=np.float32))
+    past = torch.from_numpy(np.array(ds.arrays["ego_past"], dtype=np.float32))  # a copy of the memory map
+    future = torch.from_numpy(np.array(ds.arrays["ego_future"][..., :2], dtype=np.float32))
     cv = metrics.constant_velocity(past, future.shape[1], dt)
     return torch.where(metrics.decision(future, cv), weight, 1.0).double()
 

@@ -1,6 +1,6 @@
 """`ablate-drive`: drive a policy closed loop over the first test scenes and print the table.
 
-    ablate-drive --policy expert|cv|idm|<run id> [--scenes N] [--horizon S] [--suite nudge,recover,...|all] [overrides ...]
+    ablate-drive --policy expert|cv|idm|tracked|<run id> [--scenes N] [--horizon S] [--suite nudge,recover,...|all] [overrides ...]
     ablate-drive --parent <sweep run id> [--scenes N] [--suite ...]
     ablate-drive --parent <sweep id>[,<sweep id>...] [--label A ...] --split val --track-step 1,2,3,4 [--doc docs/controller.md]
 
@@ -42,7 +42,7 @@ def load_run(store, run_id: str):
     try:
         r = get_run(store, run_id)
     except TrackingError:
-        raise DriveError(f"no run {run_id} in {store.uri}; give a run id from the MLflow UI (or --policy expert|cv)") from None
+        raise DriveError(f"no run {run_id} in {store.uri}; give a run id from the MLflow UI (or --policy expert|cv|idm|tracked)") from None
     if r.tags.get("ablate.role") == "sweep":
         raise DriveError(f"run {run_id} is a sweep's parent; drive its children with --parent {run_id}")
     with tempfile.TemporaryDirectory() as tmp:
@@ -128,7 +128,8 @@ def drive_run(name: str, app, model, cl, out: Path):
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="ablate-drive", description=__doc__.split("\n\n")[0])
     who = p.add_mutually_exclusive_group(required=True)
-    who.add_argument("--policy", help="expert, cv, idm, or a trained run's id")
+    who.add_argument("--policy", help="expert, cv, idm, tracked (the expert's own plans "
+                     "through the tracker), or a trained run's id")
     who.add_argument("--parent", help="a sweep's parent run id: drive each of its FINISHED children")
     p.add_argument("--scenes", type=int, default=None, help="test scenes to drive (default: closed_loop.scenes)")
     p.add_argument("--horizon", type=float, default=None, help="seconds per scene (default: closed_loop.horizon_s)")

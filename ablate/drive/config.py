@@ -7,7 +7,8 @@ from typing import ClassVar
 
 from ablate.world.scene import MAX_EPISODE_S
 
-POLICIES = ("expert", "cv", "idm")  # the references; a trained run is named by its run id
+POLICIES = ("expert", "cv", "idm", "tracked")  # the references; a trained run is named by its run id
+REFERENCES = ("expert", "cv", "idm")  # driven beside every run (tracked, the expert's plans through the tracker: on demand)
 TRACK_STEP = 5  # the controller's preview, 1 s at 5 Hz: every drive's default (chosen on validation, docs/controller.md)
 
 
@@ -24,7 +25,7 @@ class ClosedLoopConfig:
     track_step: int = TRACK_STEP  # the ego follows the plan's waypoint this many steps ahead (docs/controller.md)
     stuck_s: float = 3.0  # standing this long with a free road ahead is "stuck"
     batch: int = 50  # scenes driven in lockstep (one model call per step for all of them)
-    references: list[str] = field(default_factory=lambda: list(POLICIES))  # also driven: closed_loop_ref.<policy>.*
+    references: list[str] = field(default_factory=lambda: list(REFERENCES))  # also driven: closed_loop_ref.<policy>.*
     counterfactuals: int = 20  # of the driven scenes whose cause at t = 0 can be removed, this many are driven without it
     strips: bool = True  # models with attention: a picture strip of the panel scene of every kind, driven
     strip_every: int = 5  # steps between the strip's tiles

@@ -14,7 +14,7 @@ from ablate.drive.causes import AttentionOverDrive, counterfactual_metrics, remo
 from ablate.drive.config import ClosedLoopConfig
 from ablate.drive.planner import IDMPlanner
 from ablate.drive.replay import judge_log, replay
-from ablate.drive.rollout import ConstantVelocity, Drive, Expert, ModelPolicy, Policy, run
+from ablate.drive.rollout import ConstantVelocity, Drive, Expert, ModelPolicy, Policy, TrackedExpert, run
 from ablate.drive.rules import METRICS, RULES, aggregate, judge
 from ablate.world.config import WorldConfig
 from ablate.world.scenarios import build_spec
@@ -117,7 +117,7 @@ class Validation:
 
 def reference_policies(names: list[str]) -> list[Policy]:
     """The reference policies by name (drive/config.py's POLICIES), fresh."""
-    make: dict[str, type] = {"expert": Expert, "cv": ConstantVelocity, "idm": IDMPlanner}
+    make: dict[str, type] = {"expert": Expert, "cv": ConstantVelocity, "idm": IDMPlanner, "tracked": TrackedExpert}
     return [make[n]() for n in names]
 
 

@@ -12,7 +12,6 @@ policy run, scene seed, step), whole or not at all; a resumed run reads the roun
 
 from __future__ import annotations
 
-import copy
 import json
 import logging
 import os
@@ -26,7 +25,7 @@ import torch
 from ablate.data.config import RecoveryConfig
 from ablate.data.dataset import DrivingDataset
 from ablate.drive.config import TRACK_STEP
-from ablate.drive.rollout import Drive, ModelPolicy, Policy, run
+from ablate.drive.rollout import Drive, ModelPolicy, Policy, expert_ahead, run
 from ablate.world.config import WorldConfig
 from ablate.world.scenarios import build_spec
 from ablate.world.scene import Scene
@@ -42,10 +41,7 @@ def label(drive: Drive, raster) -> tuple[dict, dict] | None:
     k, K = drive.step, drive.cfg.future_steps
     if k + K > len(drive.times) - 1 or drive.end is not None:
         return None
-    static = {id(drive.m): drive.m, id(drive.spec): drive.spec, id(drive._drivable): drive._drivable}
-    ahead = copy.deepcopy(drive, memo=static)  # the map and the spec are shared, the dynamic state copied
-    for _ in range(K):
-        ahead.act(None)
+    ahead = expert_ahead(drive, K)
     return scene_record(Scene(ahead.spec, ahead.cfg, ahead.result, k, 0.0), raster)
 
 

@@ -11,6 +11,7 @@ one batch.
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from dataclasses import dataclass
@@ -187,6 +188,38 @@ class Expert:
 
     def plan(self, drives: list[Drive]) -> list[np.ndarray | None]:
         return [None] * len(drives)
+
+
+def expert_ahead(drive: Drive, steps: int) -> Drive:
+    """A copy of `drive` driven on by the expert for `steps` steps: the plan it would make from the state the drive
+    is in (its own rules, the same causes). The map and the spec are shared, the dynamic state copied."""
+    static = {id(drive.m): drive.m, id(drive.spec): drive.spec, id(drive._drivable): drive._drivable}
+    ahead = copy.deepcopy(drive, memo=static)
+    for _ in range(steps):
+        ahead.act(None)
+    return ahead
+
+
+class TrackedExpert:
+    """The expert's plan from every state the drive reaches, followed by the tracker as a model's plan is: what a
+    policy that imitated the expert perfectly scores at this preview. A model's failures that this policy shares are
+    the controller's; the rest are the model's."""
+
+    name = "tracked"
+
+    def plan(self, drives: list[Drive]) -> list[np.ndarray | None]:
+        out: list[np.ndarray | None] = []
+        for d in drives:
+            K = d.cfg.future_steps
+            n = min(K, len(d.times) - 1 - d.step)  # >= 1: a drive at its last step is done
+            future = expert_ahead(d, n).tracks[0, d.step + 1 : d.step + 1 + n]
+            if n < K:  # past the drive's last step: on at the last pose's speed and heading
+                x, y, yaw, v = future[-1]
+                t = d.dt * np.arange(1, K - n + 1)
+                future = np.concatenate([future, np.stack([x + np.cos(yaw) * v * t, y + np.sin(yaw) * v * t,
+                                                           np.full_like(t, yaw), np.full_like(t, v)], 1)])
+            out.append(to_ego_frame(d.tracks[0, d.step], future)[:, :2])
+        return out
 
 
 class ConstantVelocity:

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ablate import tracking
+from ablate.drive.config import POLICIES  # the references, closed_loop_ref.<policy>.<metric>
 
 # metric key in MLflow -> (column, lower is better; None: no direction, nothing marked)
 METRICS = {
@@ -65,12 +66,12 @@ PER_STEP = re.compile(r"test\.(ade|cv_ade|top1)_k\d+")  # in the CSV
 CLOSED_LOOP = {"score": "score", "collision_at_fault": "at-fault collision", "offroad": "off-road",
                "red_light": "red light", "stop_sign": "stop sign", "crosswalk_yield": "crosswalk", "speeding": "speeding",
                "stuck": "stuck", "progress": "progress", "ttc_min_s": "min TTC (s)", "jerk_max": "max jerk"}
-REFERENCES = ("expert", "cv", "idm")  # driven beside every run (ablate/drive/config.py): closed_loop_ref.<policy>.<metric>
 # does open-loop ADE predict driving? validation ADE against the closed-loop score (the test scenes', and the
 # validation scenes' where the runs drove them), ranked across a study's runs
 OPEN_CLOSED = ("val.ade", "closed_loop.score", "val.closed_loop.score")
 MIN_RUNS_RANKED = 5
-REFERENCE_NAMES = {"expert": "expert (reference)", "cv": "constant velocity (reference)", "idm": "IDM (reference)"}
+REFERENCE_NAMES = {"expert": "expert (reference)", "cv": "constant velocity (reference)", "idm": "IDM (reference)",
+                   "tracked": "expert's plans, tracked (reference)"}
 SUITE = re.compile(r"suite\.(\w+)\.pass")  # a stress suite's pass rate (ablate/drive/suites.py)
 FAILED = re.compile(r"suite\.(\w+)\.fail\.\w+")  # the share of its scenes failed by one reason
 # also reported per scenario kind: test.cause_lift.<kind>; "nonroad": every sample whose cause is not the road
@@ -399,7 +400,7 @@ def open_vs_closed(rep: Report) -> str:
 
 def closed_loop(rep: Report) -> str:
     """The closed-loop table: the references (every run drove them on its own test scenes: their mean) first."""
-    order = [w for w in REFERENCES if w in rep.closed] + sorted(w for w in rep.closed if w not in REFERENCES)
+    order = [w for w in POLICIES if w in rep.closed] + sorted(w for w in rep.closed if w not in POLICIES)
     out = ["closed loop, the first test scenes driven for closed_loop.horizon_s (ablate/drive/): rates of the rules "
            "over scenes, means of the rest; the score's formula is in ablate/drive/rules.py", "",
            "| policy | " + " | ".join(CLOSED_LOOP.values()) + " |", "|---|" + "---|" * len(CLOSED_LOOP)]

@@ -2,8 +2,11 @@
 bounds, the other agents react to where the ego really is, and lockstep batching changes nothing."""
 
 import numpy as np
+import pytest
 
-from ablate.drive.rollout import ConstantVelocity, Expert, Replay, run
+from ablate.drive.rollout import ConstantVelocity, Drive, Expert, Replay, TrackedExpert, run
+from ablate.drive.rules import judge
+from ablate.raster.render import to_ego_frame
 from ablate.world import KINDS, WorldConfig
 from ablate.world.scenarios import build_spec
 from ablate.world.sim import simulate
@@ -158,3 +161,28 @@ def test_a_drive_s_renderer_follows_it_and_renders_what_a_fresh_one_renders():
         assert max(m for _, m in diffs) < 2.0, kind  # of 255: resampled edges of lines
         if kind == "curve":
             assert abs(float(d.view().ego_pose[2]) - yaw0) > 2 * FOLLOW_TURN_RAD  # it turned: redraws were due to turning too
+
+
+def test_the_tracked_expert_s_first_plan_is_the_expert_s_own_future():
+    """`--policy tracked`: from the state a drive is in, the plan is where the expert drives from there."""
+    sp = specs()[:3]
+    K = CFG.future_steps
+    for spec, e in zip(sp, run(sp, CFG, Expert(), HORIZON_S)):
+        d = Drive(spec, CFG, HORIZON_S)
+        want = to_ego_frame(e.tracks[0, e.now], e.tracks[0, e.now + 1 : e.now + 1 + K])[:, :2]
+        assert np.allclose(TrackedExpert().plan([d])[0], want, atol=1e-9), spec.kind
+        assert d.step == d.now and np.array_equal(d.tracks[0, : d.now + 1], e.tracks[0, : e.now + 1])  # untouched
+
+
+@pytest.mark.slow
+def test_the_expert_s_plans_through_the_tracker_break_no_rule():
+    """The expert's plans, re-planned from every state and followed by the tracker at the 1-s preview, drive one
+    scene of every kind to its end without a collision or a rule broken: what a model breaks beyond this is the
+    model's. (Progress is not asserted: at a stop sign the preview averages "stand one more step, then go" into a
+    creep that never stands, docs/driving.md.)"""
+    sp = specs()
+    expert = run(sp, CFG, Expert(), HORIZON_S)
+    for d, e in zip(run(sp, CFG, TrackedExpert(), HORIZON_S), expert):
+        m = judge(d, e)
+        assert d.end is None, (d.spec.kind, d.end)
+        assert not any(m[k] for k in ("collision", "offroad", "red_light", "stop_sign", "crosswalk_yield")), (d.spec.kind, m)
