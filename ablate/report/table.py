@@ -12,6 +12,7 @@ from pathlib import Path
 
 from ablate import tracking
 from ablate.drive.config import POLICIES  # the references, closed_loop_ref.<policy>.<metric>
+from ablate.world.config import KINDS
 
 # metric key in MLflow -> (column, lower is better; None: no direction, nothing marked)
 METRICS = {
@@ -73,6 +74,9 @@ MIN_RUNS_RANKED = 5
 REFERENCE_NAMES = {"expert": "expert (reference)", "cv": "constant velocity (reference)", "idm": "IDM (reference)",
                    "tracked": "expert's plans, tracked (reference)"}
 SUITE = re.compile(r"suite\.(\w+)\.pass")  # a stress suite's pass rate (ablate/drive/suites.py)
+# a run's own drives per scenario kind: where a variant fails (the references log no kinds)
+CL_BY_KIND = ("score", "collision_at_fault", "stuck")
+CL_KIND = re.compile(rf"({'|'.join(CL_BY_KIND)})\.({'|'.join(KINDS)})")
 FAILED = re.compile(r"suite\.(\w+)\.fail\.\w+")  # the share of its scenes failed by one reason
 # also reported per scenario kind: test.cause_lift.<kind>; "nonroad": every sample whose cause is not the road
 BY_KIND = ("test.cause_lift", "test.cause_hit", "test.ade_ratio", "test.cause_lift_over_baseline",
@@ -221,8 +225,8 @@ def build(records: list[dict]) -> Report:
             who, m = v, k.removeprefix("closed_loop.")  # the run's own drive; its references' are prefixed
             if k.startswith("closed_loop_ref."):
                 who, _, m = k.removeprefix("closed_loop_ref.").partition(".")
-            if k.startswith(("closed_loop.", "closed_loop_ref.")) and (m in CLOSED_LOOP or SUITE.fullmatch(m) or FAILED.fullmatch(m)) \
-                    and math.isfinite(x):
+            if k.startswith(("closed_loop.", "closed_loop_ref.")) and math.isfinite(x) \
+                    and (m in CLOSED_LOOP or SUITE.fullmatch(m) or FAILED.fullmatch(m) or CL_KIND.fullmatch(m)):
                 closed.setdefault(who, {}).setdefault(m, Cell([])).values.append(x)
     per_run = [{k: r["metrics"][k] for k in OPEN_CLOSED if math.isfinite(r["metrics"].get(k, math.nan))}
                for r in records if r["status"] == "FINISHED"]
@@ -406,6 +410,17 @@ def closed_loop(rep: Report) -> str:
            "| policy | " + " | ".join(CLOSED_LOOP.values()) + " |", "|---|" + "---|" * len(CLOSED_LOOP)]
     for w in order:
         out.append(f"| {REFERENCE_NAMES.get(w, w)} | " + " | ".join(fmt(rep.closed[w].get(k)) for k in CLOSED_LOOP) + " |")
+    kinds = [k for k in KINDS if any(f"score.{k}" in cells for cells in rep.closed.values())]
+    if kinds:
+        out += ["", "closed loop per scenario kind, the runs' own drives: the score, and in parentheses the share of "
+                "the kind's scenes with an at-fault collision / stuck", "",
+                "| policy | " + " | ".join(kinds) + " |", "|---|" + "---|" * len(kinds)]
+        for w in order:
+            c = rep.closed[w]
+            if any(f"score.{k}" in c for k in kinds):
+                out.append(f"| {REFERENCE_NAMES.get(w, w)} | " + " | ".join(
+                    f"{c[f'score.{k}'].mean:.2f} ({c[f'collision_at_fault.{k}'].mean:.2f} / {c[f'stuck.{k}'].mean:.2f})"
+                    if all(f"{m}.{k}" in c for m in CL_BY_KIND) else "–" for k in kinds) + " |")
     suites = sorted({m.group(1) for cells in rep.closed.values() for k in cells if (m := SUITE.fullmatch(k))})
     if suites:
         out += ["", "stress suites (ablate/drive/suites.py): the share of each suite's scenes passed", "",

@@ -168,7 +168,7 @@ def test_the_sweep_command_is_rerunnable_from_another_clone():
 
 def test_the_closed_loop_table_puts_the_references_first_and_reads_the_runs_own_keys(tmp_path):
     """Collected from a real store: a run's closed_loop.<metric> are its own, closed_loop_ref.<policy>.<metric> its
-    references'; per-kind keys (closed_loop.<metric>.<kind>) stay out of the table."""
+    references'; per-kind keys (closed_loop.<metric>.<kind>) go to the per-kind table only, not the main one."""
     from ablate.tracking import TrackingConfig, end_run, job_run, open_store, start_parent
 
     store = open_store(TrackingConfig(root=str(tmp_path)))
@@ -176,6 +176,8 @@ def test_the_closed_loop_table_puts_the_references_first_and_reads_the_runs_own_
     for seed, score in ((0, 0.5), (1, 0.7)):
         with job_run(store, f"F-seed{seed}", {"ablate.variant": "F", "ablate.seed": str(seed)}, parent) as run:
             run.log_metrics({"closed_loop.score": score, "closed_loop.score.cruise": 0.9, "closed_loop_ref.expert.score": 0.96,
+                             "closed_loop.collision_at_fault.cruise": 0.5 * seed, "closed_loop.stuck.cruise": 0.0,
+                             "closed_loop.collision_at_fault.cause.vehicle": 1.0,
                              "closed_loop_ref.cv.score": 0.3 + seed / 10, "closed_loop_ref.idm.score": 0.8, "test.ade": 1.0,
                              "closed_loop.suite.nudge.pass": 0.25 * seed, "closed_loop.suite.nudge.scenes": 20,
                              "closed_loop.suite.nudge.fail.stuck": 0.5 - 0.25 * seed,
@@ -185,8 +187,12 @@ def test_the_closed_loop_table_puts_the_references_first_and_reads_the_runs_own_
     rep = collect(store, parent)
     assert set(rep.closed) == {"F", "expert", "cv", "idm"}
     assert set(rep.closed["F"]) == {"score", "suite.nudge.pass", "suite.nudge.fail.stuck",
-                                    "suite.nudge.fail.collision_at_fault", "suite.nudge.fail.offroad"}
+                                    "suite.nudge.fail.collision_at_fault", "suite.nudge.fail.offroad",
+                                    "score.cruise", "collision_at_fault.cruise", "stuck.cruise"}
     table, suites = closed_loop(rep).split("stress suites")
+    table, per_kind = table.split("closed loop per scenario kind")
+    assert [ln for ln in per_kind.splitlines() if ln.startswith("| ")] == [
+        "| policy | cruise |", "| F | 0.90 (0.25 / 0.00) |"]  # the kinds that were driven; the references log none
     suites, why = suites.split("why the drives failed")
     assert [ln for ln in why.splitlines() if ln.startswith("| ") and "policy" not in ln] == [
         "| F | collision_at_fault 0.50, stuck 0.38 |"]  # the means over seeds, the commonest first, none at 0
