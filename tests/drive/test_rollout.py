@@ -165,7 +165,7 @@ def test_a_drive_s_renderer_follows_it_and_renders_what_a_fresh_one_renders():
 
 def test_the_tracked_expert_s_first_plan_is_the_expert_s_own_future():
     """`--policy tracked`: from the state a drive is in, the plan is where the expert drives from there."""
-    sp = specs()[:3]
+    sp = [build_spec(5, CFG, "parked_cars")]  # its first plan nudges 1 m to the side
     K = CFG.future_steps
     for spec, e in zip(sp, run(sp, CFG, Expert(), HORIZON_S)):
         d = Drive(spec, CFG, HORIZON_S)
