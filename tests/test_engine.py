@@ -343,3 +343,28 @@ print((faults() - f0) // 10)
         assert out.returncode == 0, out.stderr[-2000:]
         per[mode] = int(out.stdout.strip())
     assert per["held"] < 100 < 1000 < per["default"], per
+
+
+@pytest.mark.slow
+def test_fit_draws_its_batches_by_the_weights_given(data, tmp_path):
+    """`draw` (data.decision_weight's per-sample weights) decides which training samples the steps see."""
+
+    class Counted(torch.utils.data.Dataset):
+        def __init__(self, ds):
+            self.ds, self.seen = ds, []
+
+        def __len__(self):
+            return len(self.ds)
+
+        def __getitem__(self, i):
+            self.seen.append(i)
+            return self.ds[i]
+
+    cfg = TrainerConfig(steps=3, batch_size=4, eval_every=100, threads=1)
+    for draw, want in ((None, None), (torch.tensor([1e9] + [1.0] * 7, dtype=torch.float64), {0})):
+        train = Counted(data["train"])
+        seed_everything(0, 1)
+        fit(_model("A"), train, data["val"], data["test"], cfg, OptimConfig(), LossWeights(), MemoryTracker(), 0.2,
+            draw=draw)
+        assert len(train.seen) == 12
+        assert set(train.seen) == want if want else len(set(train.seen)) == 8  # two epochs of a permutation: all 8
