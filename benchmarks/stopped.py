@@ -1,6 +1,7 @@
 """What the training set teaches an ego that has stopped: its samples whose whole past (world.past_frames) is at rest,
 by scenario kind and mode, and how many of them move off within the future's horizon. A policy that has stopped in
-closed loop sees such a past; where the training set almost never goes on from one, it learns to stay.
+closed loop sees such a past; where the training set almost never goes on from one, it learns to stay. Last, the share
+of decision samples (data.decision_weight).
 
     python benchmarks/stopped.py [--split train] [--rest-mps 0.3] [--moved-m 1.0] [overrides ...]
 
@@ -54,6 +55,13 @@ def main() -> None:
         print(f"| {kind} | {mode} | {n} | {g} | {g / n:.2f} |")
     n, g = int(still.sum()), int((still & went).sum())
     print(f"| all | | {n} | {g} | {g / max(n, 1):.2f} |")
+    from ablate.data.batches import decision_weights
+    from ablate.data.dataset import DrivingDataset
+
+    decisions = decision_weights(DrivingDataset(folder), app.world.dt_s, 2.0)
+    share = 0.0 if decisions is None else float((decisions > 1).double().mean())
+    print(f"\ndecision samples (the expert's plan departs from constant velocity by more than 1 m, what "
+          f"data.decision_weight draws more often): {share:.3f} of the {len(past)}")
 
 
 if __name__ == "__main__":
