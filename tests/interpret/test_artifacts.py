@@ -45,6 +45,7 @@ def _variants(runs):
     return {v: r for v, r in runs.items() if v != "cache"}
 
 
+@pytest.mark.slow  # the module's interpretability pass over trained runs: 9 s
 def test_every_artifact_is_written_and_opens(runs):
     for v, (folder, _) in _variants(runs).items():
         for name in ("gallery.png", "histogram.png", "counterfactual.png", "failures.png", "panel.json",
@@ -60,6 +61,7 @@ def test_every_artifact_is_written_and_opens(runs):
     assert (runs["F"][0] / "gallery_objects.png").is_file() and not (runs["B"][0] / "gallery_objects.png").exists()
 
 
+@pytest.mark.slow  # the module's interpretability pass over trained runs: 9 s
 def test_the_panel_is_the_same_scenes_for_every_variant_and_covers_every_kind(runs, test_split):
     app = test_split[0]
     panels = {v: json.loads((f / "panel.json").read_text()) for v, (f, _) in _variants(runs).items()}
@@ -69,6 +71,7 @@ def test_the_panel_is_the_same_scenes_for_every_variant_and_covers_every_kind(ru
     assert all((runs[v][0] / r["file"]).is_file() for v, p in panels.items() for r in p)
 
 
+@pytest.mark.slow  # the module's interpretability pass over trained runs: 9 s
 def test_counterfactual_scores_are_logged_and_bounded(runs):
     for folder, scores in _variants(runs).values():
         assert 1 <= scores["test.cf_pairs"] <= CFG.counterfactuals
@@ -90,6 +93,7 @@ def test_a_model_without_attention_is_refused(test_split, tmp_path):
         interpret(model, world, app.raster, CFG, ds, tmp_path)
 
 
+@pytest.mark.slow  # the module's interpretability pass over trained runs: 9 s
 def test_the_scenes_are_made_once_and_a_damaged_cache_is_rebuilt(runs, test_split, caplog):
     from ablate.interpret.scenes import scenes
 

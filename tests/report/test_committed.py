@@ -21,7 +21,7 @@ def table_rows(text: str) -> list[str]:
 
 
 @pytest.mark.parametrize(("doc", "bundle"), [pytest.param("results.md", "study2", marks=pytest.mark.slow),
-                                            ("attention.md", "attention"),
+                                            pytest.param("attention.md", "attention", marks=pytest.mark.slow),
                                             pytest.param("study1.md", "study", marks=pytest.mark.slow)])
 def test_the_committed_results_are_what_their_bundle_computes(tmp_path, doc, bundle):
     folder = ROOT / "docs" / "results" / bundle
