@@ -56,6 +56,7 @@ def test_every_experiment_trains_on_its_trainers_device_and_precision():
 
 
 
+@pytest.mark.slow
 def test_every_shape_is_one_change_that_builds_a_model_and_the_default_is_the_configured_one():
     from ablate.models import build_model
 

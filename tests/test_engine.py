@@ -66,6 +66,7 @@ def test_the_default_recipe_drives_below_constant_velocity_on_a_few_hundred_samp
     assert ev["ade"] < ev["cv_ade"], {k: ev[k] for k in ("ade", "cv_ade", "decision_ade_ratio", "rest_ade_ratio")}
 
 
+@pytest.mark.slow
 def test_same_seed_same_weights(data):
     """The same seed trains to the same weights; the steps do change them; another seed starts elsewhere."""
     flat = lambda m: torch.cat([p.detach().flatten() for p in m.parameters()])

@@ -53,6 +53,7 @@ def test_the_references_drive_and_print_their_table(capsys, tmp_path):
         assert (r["broke"].split("+") if r["broke"] else []) == [k for k in RULES if float(r[k])]
 
 
+@pytest.mark.slow
 def test_the_stress_suites_drive_the_expert_and_the_policy_and_print_their_pass_rates(capsys, tmp_path):
     rc, out, err = drive(capsys, "--policy", "idm", "--scenes", "2", "--horizon", "4", "--suite", "nudge,red_light",
                          "closed_loop.suite_scenes=3", f"tracking.root={tmp_path}")
@@ -95,6 +96,7 @@ def swept_run(root) -> str:
     return parent.run_id
 
 
+@pytest.mark.slow
 def test_on_validation_the_controller_previews_are_compared_and_logged_to_no_run(capsys, tmp_path):
     parent = swept_run(tmp_path)
     doc = tmp_path / "docs" / "controller.md"

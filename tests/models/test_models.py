@@ -122,6 +122,7 @@ def test_the_bottleneck_files_choose_registered_poolings():
     assert chosen - {None} <= set(POOLING.names()) and chosen - {None}
 
 
+@pytest.mark.slow
 def test_parameter_counts_grow_as_components_are_added():
     counts = [sum(p.numel() for p in model(n).parameters()) for n in VARIANTS]
     assert counts == sorted(counts) and len(set(counts)) == len(counts), counts
@@ -200,6 +201,7 @@ def _same(a: torch.nn.Module, b: torch.nn.Module) -> bool:
     return wa.keys() == wb.keys() and all(torch.equal(wa[k], wb[k]) for k in wa)
 
 
+@pytest.mark.slow
 def test_variants_of_one_seed_share_the_initial_weights_of_the_parts_they_share():
     """Common random numbers: a component's initial weights depend on (seed, its name) alone. A and B share
     FeatureNet and AgentRNN (same shapes) although B builds an attention MLP between them; D and E share their

@@ -123,7 +123,8 @@ def test_paired_effects_names_the_right_seeds_and_refuses_an_unknown_metric():
         paired_effects(data, Claim("x", "adee", "B", "A", "greater"), KINDS)
 
 
-@pytest.mark.parametrize("path", sorted(CLAIMS.parent.glob("*.yaml")), ids=lambda p: p.name)
+@pytest.mark.parametrize("path", [pytest.param(p, marks=[] if p == CLAIMS else pytest.mark.slow)
+                                  for p in sorted(CLAIMS.parent.glob("*.yaml"))], ids=lambda p: p.name)
 def test_the_shipped_claims_load_in_two_families_with_sesois_and_name_real_rows(path):
     from ablate.config import load
     from ablate.sweep.decide import label_overrides

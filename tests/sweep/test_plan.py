@@ -112,6 +112,7 @@ def test_a_run_that_finished_after_the_orphan_search_stays_finished(tmp_path, mo
     assert store.client.get_run(run.info.run_id).info.status == "FINISHED"
 
 
+@pytest.mark.slow
 def test_the_config_hash_is_what_a_run_computes_not_where_it_writes():
     """Moving the store or the data cache, or building the cache with other workers, keeps a config's hash (a
     sweep rerun elsewhere reuses its finished runs); any setting of what is computed changes it, nested ones too."""

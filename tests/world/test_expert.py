@@ -70,6 +70,7 @@ def test_expert_stops_at_red_and_at_stop_signs(world):
     assert go, "no stop-sign scene shows a full stop, then go"
 
 
+@pytest.mark.slow
 def test_expert_nudges_around_parked_cars_or_stops_behind(world):
     nudged = stopped_behind = 0
     for s in range(80):
