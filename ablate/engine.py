@@ -141,7 +141,8 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
         recovery: Recovery | None = None, draw: torch.Tensor | None = None) -> dict[str, float]:
     """Adam on optim.schedule; periodic validation; a final test; a checkpoint. bar: a progress bar on stderr
     (a single run at a terminal), besides the progress line every PROGRESS_S seconds. `on_eval(model)`, where
-    given, adds metrics at every evaluation (the validation split's closed loop). `recovery`, where given,
+    given, adds metrics at every evaluation but the last (the validation split's closed loop; the caller drives the
+    final weights). `recovery`, where given,
     collects its rounds of expert-labelled recovery data when their steps come and mixes them into the batches.
     `draw`, where given, weighs how often each training sample is drawn (`Batches`; data.decision_weight).
     Seed the model's construction too (`seed_everything` before `build_model`) for a repeatable run.
@@ -225,7 +226,8 @@ def fit(model: Driver, train_ds, val_ds, test_ds, cfg: TrainerConfig, optim: Opt
             tracker.log_metrics({**{f"train/{k}": v for k, v in values.items()}, "train/lr": sched.get_last_lr()[0]}, step)
             if step % cfg.eval_every == 0 or last:
                 tracker.log_metrics({f"val/{k}": v for k, v in evaluate_on(val_ds).items()}, step)
-                if on_eval is not None:  # more of the validation split (its closed loop), the model handed back
+                if on_eval is not None and not last:  # more of the validation split (its closed loop); the final
+                    # weights are the caller's to drive, once the checkpoint is safe (train.py)
                     tracker.log_metrics(on_eval(model), step)
                     model.train()
             if snapshot is not None and cfg.snapshot_every and step % cfg.snapshot_every == 0 and not last:

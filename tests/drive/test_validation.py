@@ -33,7 +33,8 @@ def test_more_validation_scenes_than_the_split_has_is_refused():
 
 
 def test_fit_drives_at_every_evaluation_when_asked(tmp_path):
-    """fit's on_eval: called at each evaluation with the model, its metrics logged at that step."""
+    """fit's on_eval: called at each evaluation but the last with the model, its metrics logged at that step (the
+    final weights are driven once, by the caller)."""
     from ablate.data import SplitConfig, build
     from ablate.data.dataset import DrivingDataset
     from ablate.engine import MemoryTracker, fit
@@ -45,7 +46,7 @@ def test_fit_drives_at_every_evaluation_when_asked(tmp_path):
     model = build_model(app.model, app.raster, app.world)
     calls = []
     tracker = MemoryTracker()
-    fit(model, ds["train"], ds["val"], ds["test"], dataclasses.replace(TrainerConfig(), steps=4, batch_size=2,
+    fit(model, ds["train"], ds["val"], ds["test"], dataclasses.replace(TrainerConfig(), steps=6, batch_size=2,
         eval_every=2, threads=1, snapshot_every=0), OptimConfig(), LossWeights(), tracker, app.world.dt_s,
         on_eval=lambda m: calls.append(m.training) or {"val.closed_loop.score": 0.5})
     assert len(calls) == 2 and [s for s, v in tracker.history if "val.closed_loop.score" in v] == [2, 4]
