@@ -400,10 +400,11 @@ def job_run(store: Store, name: str, tags: dict[str, str], parent_id: str | None
 
 
 def run_source(store: Store, run_id: str) -> dict:
-    """What a results bundle keeps of the run that computed a result: its times, commit, identity tags and its
-    threads (a reused child's own tags name the job that reused it, not the code that computed it)."""
+    """What a results bundle keeps of the run that computed a result: its times, commit, identity tags, threads and
+    metrics (a reused child's own tags name the job that reused it, not the code that computed it, and its metrics
+    are the source's as they were when it was reused: a later `ablate-drive` logs to the source)."""
     r = get_run(store, run_id)
-    return {"start_ms": r.start_ms, "end_ms": r.end_ms, "status": r.status,
+    return {"start_ms": r.start_ms, "end_ms": r.end_ms, "status": r.status, "metrics": dict(r.metrics),
             "tags": {k: v for k, v in r.tags.items() if k.startswith("ablate.")},
             "threads": int(float(r.params.get("job.threads", r.params.get("trainer.threads", 1))))}
 

@@ -6,7 +6,8 @@ A bundle is a folder of three files:
 - `samples.npz`: each finished run's per-sample test metrics (one-dimensional arrays, with the scene seeds the
   claims pair on), named `<config hash>/<metric>`;
 - `study.json`: a study's looks (the seeds each configuration had at each look) and its settings, when the bundle
-  is a study's (`ablate-decide`).
+  is a study's (`ablate-decide`), and the sweeps its runs came from (each run's `parent`: the command line and
+  commit its parent run recorded), which the one-change tables name their rows and sources by.
 
 The table, the claims and docs/results.md compute from a bundle alone (`ablate-report --bundle`), or from a bundle
 plus a store: a store's run joins only under its label's configuration (the config key the bundle has for that
@@ -34,6 +35,7 @@ class Bundle:
     samples: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # config hash -> per-sample metrics
     looks: list[dict[str, list[int]]] = field(default_factory=list)
     study: dict = field(default_factory=dict)
+    sweeps: dict[str, dict[str, str]] = field(default_factory=dict)  # parent run id -> its overrides and commit
 
     def finished(self) -> list[dict]:
         return [r for r in self.runs if r["status"] == "FINISHED"]
@@ -108,7 +110,8 @@ def save(b: Bundle, folder: Path) -> None:
     runs = sorted(b.runs, key=lambda r: (r["variant"], r["seed"] is None, int(r["seed"] or 0), r["config_hash"]))
     atomic_write(folder / "runs.json", (json.dumps({"version": VERSION, "runs": runs}, indent=1, sort_keys=True)
                                        + "\n").encode())
-    atomic_write(folder / "study.json", (json.dumps({"version": VERSION, "looks": b.looks, "study": b.study},
+    atomic_write(folder / "study.json", (json.dumps({"version": VERSION, "looks": b.looks, "study": b.study,
+                                                     "sweeps": [{"parent": p, **x} for p, x in b.sweeps.items()]},  # in order
                                                     indent=1, sort_keys=True) + "\n").encode())
 
 
@@ -130,7 +133,8 @@ def load(folder: Path) -> Bundle:
                          "from git (`git checkout -- {folder}`)") from None
     if runs.get("version") != VERSION:
         raise ValueError(f"the results bundle {folder} has version {runs.get('version')}, this ablate reads {VERSION}")
-    return Bundle(runs["runs"], samples, study.get("looks", []), study.get("study", {}))
+    return Bundle(runs["runs"], samples, study.get("looks", []), study.get("study", {}),
+                  {x["parent"]: {k: v for k, v in x.items() if k != "parent"} for x in study.get("sweeps", [])})
 
 
 def per_sample(x: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -139,9 +143,10 @@ def per_sample(x: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {k: v for k, v in x.items() if v.ndim == 1 or k == "attention_map"}
 
 
-def export(store, parents: list[str]) -> Bundle:
+def export(store, parents: list[str], samples: bool = True) -> Bundle:
     """The finished and unfinished children of the sweeps `parents`, each as the run that computed it (a reused
-    child points at its source), with its per-sample test metrics."""
+    child points at its source) with its final metrics, and its per-sample test metrics unless `samples` is False
+    (the one-change tables read final validation metrics only)."""
     from omegaconf import OmegaConf
 
     from ablate import tracking
@@ -152,11 +157,14 @@ def export(store, parents: list[str]) -> Bundle:
 
     b = Bundle()
     for parent in parents:
-        runs, samples = [], {}
+        run = tracking.get_run(store, parent)
+        b.sweeps[parent] = {"overrides": run.tags.get("ablate.overrides", ""),
+                            "commit": run.tags.get("ablate.git_commit", "?")}
+        runs, per = [], {}
         for rec in sweep_records(store, parent):
             src = tracking.run_source(store, rec["source_id"])
             tags = src["tags"]
-            chash = tags.get("ablate.config_hash") or rec["tags"].get("ablate.config_hash", "")
+            chash = tags.get("ablate.config_hash") or rec["tags"].get("ablate.config_hash") or rec["source_id"]  # untagged: its own
             key = tags.get("ablate.config_key")
             if key is None:  # a run from before the tag: from its logged config
                 text = tracking.run_text(store, rec["source_id"], "config.yaml")
@@ -164,17 +172,18 @@ def export(store, parents: list[str]) -> Bundle:
                 if resolved is not None and config_hash(resolved) != chash:
                     raise ValueError(f"run {rec['source_id']}'s config.yaml does not hash to its ablate.config_hash")
                 key = config_key(resolved) if resolved is not None else chash
-            r = {**{k: rec[k] for k in ("name", "variant", "status", "error", "metrics")}, "label": label_of(rec),
+            r = {**{k: rec[k] for k in ("name", "variant", "status", "error")}, "label": label_of(rec),
+                 "metrics": src["metrics"], "parent": parent,
                  "seed": None if rec["seed"] is None else int(rec["seed"]), "run_id": rec["source_id"],
                  "source_id": rec["source_id"], "config_hash": chash, "config_key": key,
                  "commit": tags.get("ablate.git_commit", "unknown"), "code": tracking.run_code(tags) or "unknown",
                  "data_source": tags.get("ablate.data_source", "world"),
                  "choices": {k.removeprefix("ablate.choice."): v for k, v in tags.items() if k.startswith("ablate.choice.")},
                  "start_ms": src["start_ms"], "end_ms": src["end_ms"], "threads": src["threads"]}
-            if r["status"] == "FINISHED":
+            if r["status"] == "FINISHED" and samples:
                 x = read_samples(store, rec["source_id"])
                 if x is not None:
-                    samples[chash] = per_sample(x)
+                    per[chash] = per_sample(x)
             runs.append(r)
-        b.add(runs, samples)
+        b.add(runs, per)
     return b

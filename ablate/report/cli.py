@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ablate.report.docs import write_results, write_results_bundle, write_study
+from ablate.report.docs import write_results, write_results_bundle
 from ablate.report.render import render, write_files, write_report
 
 
@@ -25,13 +25,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--results", metavar="PATH", help="write the results document of a sweep (docs/results.md: the "
                     "table, Fig. 6, claims, per-kind lift, panels, commit) to PATH, its figures beside it")
     ap.add_argument("--recipe", metavar="PATH", help="write the recipe's ablation table of a recipe sweep "
-                    "(`ablate-train -m experiment=recipe`) to PATH, Markdown, with the command and commit")
+                    "(`ablate-train -m experiment=recipe`) to PATH, Markdown, with the command and commit; with "
+                    "--bundle FOLDER (docs/results/recipe), the --parent sweeps join that bundle first and the table "
+                    "is the bundle's, so it outlives the store")
     ap.add_argument("--shapes", metavar="PATH", help="write the table of a shapes sweep (`ablate-train -m "
                     "experiment=shapes`: model and batch shapes at equal wall time) to PATH, Markdown, likewise")
     ap.add_argument("--bundle", metavar="FOLDER", action="append", help="report from a results bundle "
                     "(docs/results/study: a study's runs, per-sample metrics and looks) instead of a sweep in the store; "
                     "with --results, the store adds the panel overlays where it still has the runs; --variance takes "
-                    "several")
+                    "several; with --recipe or --shapes, the bundle of that table (created by its first --parent)")
     ap.add_argument("--any-code", action="store_true", help="pair runs computed by different versions of the code "
                     "(ablate.code_digest) in the claims; by default they are refused")
     ap.add_argument("--variance", metavar="PATH", help="write the variance-reduction study's table (`ablate-decide "
@@ -44,8 +46,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--html", action="store_true", help="also write the sweep's page (index.html: tables, galleries, "
                     "counterfactuals, failure cases); a sweep writes it when it ends")
     args = ap.parse_args(argv)
-    if args.bundle:
+    group = "recipe" if args.recipe else "shape" if args.shapes else None
+    if args.bundle and group is None:
         return _from_bundle(args)
+    if args.bundle and group is not None and not args.parent:  # the table again from what is committed: no store
+        return _study(args, group, None, [])
     try:
         store = open_store(TrackingConfig(uri=args.uri, root=args.root, experiment=args.experiment))
         parents = args.parent or []
@@ -60,10 +65,8 @@ def main(argv: list[str] | None = None) -> int:
             parent = latest_sweep(store)
             if parent is None:
                 raise TrackingError(f"no sweep in experiment {args.experiment!r}; run `ablate-train -m ...` first")
-        if args.recipe:
-            return write_study(store, parents or [parent], Path(args.recipe), args.root, "recipe")
-        if args.shapes:
-            return write_study(store, parents or [parent], Path(args.shapes), args.root, "shape")
+        if group is not None:
+            return _study(args, group, store, parents or [parent])
         if args.results:
             return write_results(store, parent, Path(args.results), Path(args.root) / "reports", args.root)
         if args.export_bundle:
@@ -83,6 +86,34 @@ def main(argv: list[str] | None = None) -> int:
     print(rep.markdown)
     print(f"\nwritten: {', '.join(str(p) for p in rep.paths.values() if p.exists())}")
     return 0
+
+
+def _study(args, group: str, store, parents: list[str]) -> int:
+    """docs/recipe.md or docs/shapes.md: from the sweeps `parents` in the store, or from a bundle (--bundle FOLDER)
+    that those sweeps' runs join first and that is saved with them, so that the table outlives the store and
+    grows by sweeps across machines."""
+    from ablate.report.bundle import Bundle, export, load, save
+    from ablate.report.docs import _report_command, write_study
+    from ablate.tracking import TrackingError
+
+    path = Path(args.recipe or args.shapes)
+    flag = f"{'--recipe' if group == 'recipe' else '--shapes'} {path}"
+    try:
+        folder = Path(args.bundle[0]) if args.bundle else None
+        b = load(folder) if folder is not None and ((folder / "runs.json").exists() or not parents) else Bundle()
+        if parents:
+            new = export(store, parents, samples=False)
+            joined = b.add(new.runs, {})
+            b.sweeps.update({p: new.sweeps[p] for p in parents})
+            if folder is not None:
+                save(b, folder)
+                print(f"{folder}/: {joined} run(s) of sweep(s) {', '.join(parents)} joined, {len(b.runs)} in all")
+    except (TrackingError, ValueError, FileNotFoundError) as err:
+        print(f"ablate-report: error: {err}", file=sys.stderr)
+        return 2
+    regenerate = f"ablate-report {flag} --bundle {folder}" if folder is not None else \
+        f"{_report_command(args.root)} {flag}{''.join(' --parent ' + p for p in parents)}"
+    return write_study(b, path, regenerate, group)
 
 
 def _from_bundle(args) -> int:

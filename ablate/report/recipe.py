@@ -11,8 +11,6 @@ import statistics
 from dataclasses import dataclass
 from pathlib import Path
 
-from ablate import tracking
-
 HEADLINE = "val.ade_ratio"
 COLUMNS = {HEADLINE: "ADE / CV", "val.decision_ade_ratio": "decision / CV", "val.rest_ade_ratio": "rest / CV",
            "val.closed_loop.score": "CL score", "val.closed_loop.collision_at_fault": "CL at-fault",
@@ -75,21 +73,18 @@ def setting(overrides: str, group: str = "recipe") -> str:
     return " · ".join(kept)
 
 
-def collect(store, parent_id: str, group: str = "recipe") -> dict[tuple[str, str], dict[str, list[float]]]:
-    """(lever, variant) -> metric -> values over seeds, for the sweep's FINISHED children; the lever named with the
-    sweep's own setting, if any ("departures · data.train.departures=0.15")."""
+def collect(b, group: str = "recipe") -> dict[tuple[str, str], dict[str, list[float]]]:
+    """(lever, variant) -> metric -> values over seeds, for a bundle's FINISHED runs (one per configuration: a run
+    two sweeps share counts once); the lever named with its sweep's own setting, if any
+    ("departures · data.train.departures=0.15")."""
     columns = STUDIES[group].columns
     out: dict[tuple[str, str], dict[str, list[float]]] = {}
-    extra = setting(tracking.get_run(store, parent_id).tags.get("ablate.overrides", ""), group)
-    for r in tracking.sweep_children(store, parent_id, finished_only=True):
-        source = r
-        if (reused := r.tags.get("ablate.reused_run")) is not None:
-            source = tracking.get_run(store, reused)
-        lever = r.tags.get(f"ablate.choice.{group}", "default")
-        key = (f"{lever} · {extra}" if extra else lever, r.tags.get("ablate.variant", "?"))
-        cells = out.setdefault(key, {k: [] for k in columns})
+    for r in b.finished():
+        extra = setting(b.sweeps.get(r.get("parent", ""), {}).get("overrides", ""), group)
+        lever = r.get("choices", {}).get(group, "default")
+        cells = out.setdefault((f"{lever} · {extra}" if extra else lever, r["variant"]), {k: [] for k in columns})
         for k in columns:
-            x = source.metrics.get(k)
+            x = r["metrics"].get(k)
             if x is not None and math.isfinite(x):
                 cells[k].append(x)
     return out

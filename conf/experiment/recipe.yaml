@@ -2,8 +2,8 @@
 # The recipe's own ablation: every lever of conf/recipe/ on A and F x two seeds, each trained as experiment=ablation
 # trains (1,000 steps on the CPU default), so that a lever is chosen at the budget it is used at:
 #   ablate-train experiment=recipe
-# then `ablate-report --recipe docs/recipe.md --parent <sweep>`. Any file in conf/recipe/ but average_last is a lever; a subset:
-# `recipe=default,<lever>,...`, one variant: `variant=A`.
+# then `ablate-report --recipe docs/recipe.md --bundle docs/results/recipe --parent <sweep>` (the bundle keeps the runs).
+# Any file in conf/recipe/ but average_last is a lever; a subset: `recipe=default,<lever>,...`, one variant: `variant=A`.
 defaults:
   - override /data: default
   - override /trainer: cpu

@@ -2,7 +2,8 @@
 `ablate-report --bundle docs/results/study2 --results docs/results.md` (the study),
 `ablate-report --bundle docs/results/attention --results docs/attention.md` (attention that explains, at a later
 commit) and `ablate-report --bundle docs/results/study --results docs/study1.md` (the first study) reproduce their
-claims and their tables."""
+claims and their tables; `ablate-report --recipe docs/recipe.md --bundle docs/results/recipe` (the recipe's own
+ablation) its whole document."""
 
 from pathlib import Path
 
@@ -38,3 +39,12 @@ def test_the_committed_results_are_what_their_bundle_computes(tmp_path, doc, bun
     for ln in written.splitlines():
         if ln.startswith("![panel of"):
             assert (tmp_path / ln.split("](")[1].rstrip(")")).is_file(), ln
+
+
+def test_the_committed_recipe_table_is_what_its_bundle_computes(tmp_path):
+    from ablate.report.cli import main
+
+    assert main(["--recipe", str(tmp_path / "recipe.md"), "--bundle", str(ROOT / "docs" / "results" / "recipe")]) == 0
+    written = (tmp_path / "recipe.md").read_text().replace(str(tmp_path / "recipe.md"), "docs/recipe.md")
+    assert written.replace(str(ROOT / "docs" / "results" / "recipe"), "docs/results/recipe") == \
+        (ROOT / "docs" / "recipe.md").read_text()
