@@ -95,29 +95,32 @@ def _mean(xs: list[float]) -> float:
 
 
 def table(cells: dict[tuple[str, str], dict[str, list[float]]], group: str = "recipe") -> str:
+    """What each row changes, then one row per (row, variant) that has runs: the default's first, a variant's
+    rows together, so that the table stays as narrow with six variants as with one."""
     study = STUDIES[group]
     columns = study.columns
     variants = sorted({v for _, v in cells})
     levers = ["default"] + sorted({lv for lv, _ in cells} - {"default"})
-    head = [study.noun, "what it changes"] + \
-           [f"{v} {columns[k]}" for v in variants for k in columns] + \
-           [f"{v} Δ {columns[k]}" for k in DELTAS for v in variants]
-    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    out = [f"| {study.noun} | what it changes |", "|---|---|"]
+    out += [f"| `{lv}` | {describe(lv, group)} |" for lv in levers]
+    head = [study.noun, "variant"] + [columns[k] for k in columns] + [f"Δ {columns[k]}" for k in DELTAS]
+    out += ["", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for lv in levers:
-        row = [f"`{lv}`", describe(lv, group)]
         for v in variants:
-            c = cells.get((lv, v), {})
+            if (lv, v) not in cells:
+                continue
+            c = cells[lv, v]
+            row = [f"`{lv}`", v]
             for k in columns:
                 xs = c.get(k, [])
                 cell = "–" if not xs else f"{_mean(xs):.{0 if k in COUNTS else 3}f}"
                 if xs and k == HEADLINE:  # its range over seeds, and how many
                     cell += f" ({min(xs):.3f}–{max(xs):.3f}, n={len(xs)})" if len(xs) > 1 else f" (n={len(xs)})"
                 row.append(cell)
-        for k in DELTAS:
-            for v in variants:
-                base, mine = cells.get(("default", v), {}).get(k, []), cells.get((lv, v), {}).get(k, [])
+            for k in DELTAS:
+                base, mine = cells.get(("default", v), {}).get(k, []), c.get(k, [])
                 row.append("–" if lv == "default" or not base or not mine else f"{_mean(mine) - _mean(base):+.3f}")
-        out.append("| " + " | ".join(row) + " |")
+            out.append("| " + " | ".join(row) + " |")
     out += ["", "ADE / CV: validation ADE over constant velocity's on the same samples, mean over seeds with their range (lower is better); "
             "decision: samples where the expert departs from constant velocity by more than 1 m; rest: the others. "
             "CL: the validation scenes driven in closed loop (closed_loop.val_scenes): the mean score (higher is "

@@ -225,6 +225,15 @@ def test_the_page_lists_each_variant_s_worst_drives_first(tmp_path):
     assert "collision, collision_at_fault" in lines[0] and "| none |" in lines[1]
 
 
+def study_rows(text: str) -> tuple[dict[str, str], dict[tuple[str, str], dict[str, str]]]:
+    """A one-change table (docs/recipe.md, docs/shapes.md) read back: what each row changes, and each (row,
+    variant)'s cells by column name."""
+    lines = [[c.strip() for c in ln.strip().strip("|").split(" | ")] for ln in text.splitlines() if ln.startswith("| ")]
+    what = {r[0].strip("`"): r[1] for r in lines if len(r) == 2 and r[0] != lines[0][0]}
+    head = next(r for r in lines if len(r) > 2)
+    return what, {(r[0].strip("`"), r[1]): dict(zip(head, r)) for r in lines if len(r) > 2 and r is not head}
+
+
 def test_the_shapes_table_groups_by_shape_shows_the_seeds_range_and_the_steps_each_bought(tmp_path):
     """`ablate-report --shapes` from a real store: one row per conf/shape/ file, the default first, the Δ against
     it, the headline's range over seeds, and the training steps each shape reached in the same time."""
@@ -244,16 +253,14 @@ def test_the_shapes_table_groups_by_shape_shows_the_seeds_range_and_the_steps_ea
     assert main(["--root", str(tmp_path), "--shapes", str(out), "--parent", parent]) == 0
     text = out.read_text()
     assert text.startswith("# Model and batch shapes at equal wall time") and f"--shapes {out} --parent {parent}" in text
-    rows = [ln.split(" | ") for ln in text.splitlines() if ln.startswith("| `")]
-    assert [r[0] for r in rows] == ["| `default`", "| `stride_4`"]
-    head = next(ln for ln in text.splitlines() if ln.startswith("| shape")).split(" | ")
-    col = {name: head.index(name) for name in ("A ADE / CV", "A steps", "A CL score", "A CL stuck", "A CL red light",
-                                                "A Δ ADE / CV", "A Δ CL score |")}
-    assert rows[0][col["A ADE / CV"]] == "0.550 (0.500–0.600, n=2)" and rows[0][col["A steps"]] == "600"
-    assert rows[1][col["A steps"]] == "300" and rows[1][col["A Δ ADE / CV"]] == "+0.250"
-    assert rows[1][col["A CL score"]] == "0.200" and rows[1][col["A Δ CL score |"]] == "-0.250 |"  # closed loop too
-    assert rows[0][col["A CL stuck"]] == "0.050" and rows[0][col["A CL red light"]] == "–"  # what each failed by
-    assert "stride 4 instead of 8" in rows[1][1]  # what it changes: the shape file's own comment
+    what, rows = study_rows(text)
+    assert list(what) == ["default", "stride_4"] and list(rows) == [("default", "A"), ("stride_4", "A")]
+    base, other = rows["default", "A"], rows["stride_4", "A"]
+    assert base["ADE / CV"] == "0.550 (0.500–0.600, n=2)" and base["steps"] == "600"
+    assert other["steps"] == "300" and other["Δ ADE / CV"] == "+0.250" and base["Δ ADE / CV"] == "–"
+    assert other["CL score"] == "0.200" and other["Δ CL score"] == "-0.250"  # closed loop too
+    assert base["CL stuck"] == "0.050" and base["CL red light"] == "–"  # what each failed by
+    assert "stride 4 instead of 8" in what["stride_4"]  # what it changes: the shape file's own comment
 
 
 def test_a_lever_swept_at_another_setting_keeps_a_row_of_its_own(tmp_path):
@@ -276,10 +283,11 @@ def test_a_lever_swept_at_another_setting_keeps_a_row_of_its_own(tmp_path):
         end_run(store, parents[-1])
     out = tmp_path / "recipe.md"
     assert main(["--root", str(tmp_path), "--recipe", str(out), "--parent", parents[0], "--parent", parents[1]]) == 0
-    rows = {r[0].strip("| `"): r for r in (ln.split(" | ") for ln in out.read_text().splitlines() if ln.startswith("| `"))}
-    assert list(rows) == ["default", "departures", "departures · data.train.departures=0.15"]
-    assert rows["departures"][2] == "0.450 (n=1)" and rows["departures · data.train.departures=0.15"][2] == "0.460 (n=1)"
-    assert rows["departures · data.train.departures=0.15"][1].endswith("; here with data.train.departures=0.15")
+    what, rows = study_rows(out.read_text())
+    assert list(what) == ["default", "departures", "departures · data.train.departures=0.15"]
+    assert rows["departures", "A"]["ADE / CV"] == "0.450 (n=1)"
+    assert rows["departures · data.train.departures=0.15", "A"]["ADE / CV"] == "0.460 (n=1)"
+    assert what["departures · data.train.departures=0.15"].endswith("; here with data.train.departures=0.15")
 
 
 def test_a_bundle_exported_from_two_sweeps_holds_the_runs_of_both(tmp_path):
@@ -340,12 +348,11 @@ def test_the_recipe_table_outlives_its_store_and_grows_by_sweeps_in_its_bundle(t
     bundle, out = tmp_path / "recipe", tmp_path / "recipe.md"
     assert main(["--root", str(tmp_path / "one"), "--recipe", str(out), "--parent", first, "--parent", again,
                  "--bundle", str(bundle)]) == 0
-    rows = lambda: {r[0].strip("| `"): r for r in (ln.split(" | ") for ln in out.read_text().splitlines()
-                                                  if ln.startswith("| `"))}
+    rows = lambda: study_rows(out.read_text())[1]
     before = out.read_text()
-    assert rows()["default"][2] == "0.410 (0.400–0.420, n=2)" and rows()["dagger"][2] == "0.300 (n=1)"  # reused: once
-    head = next(ln for ln in before.splitlines() if ln.startswith("| lever")).split(" | ")
-    assert rows()["dagger"][head.index("A CL score")] == "0.900"
+    assert rows()["default", "A"]["ADE / CV"] == "0.410 (0.400–0.420, n=2)"
+    assert rows()["dagger", "A"]["ADE / CV"] == "0.300 (n=1)"  # the reused child: once
+    assert rows()["dagger", "A"]["CL score"] == "0.900"
     assert f"Generated by `ablate-report --recipe {out} --bundle {bundle}` from `ablate-train experiment=recipe " \
            f"recipe=default,dagger variant=A seed=0,1` (parent run `{first}`, git commit `c0ffee`)" in before
     shutil.rmtree(tmp_path / "one")
@@ -356,8 +363,9 @@ def test_the_recipe_table_outlives_its_store_and_grows_by_sweeps_in_its_bundle(t
                              [("dagger", "F", 0, 0.35)])
     end_run(store, second)
     assert main(["--root", str(tmp_path / "two"), "--recipe", str(out), "--parent", second, "--bundle", str(bundle)]) == 0
-    assert list(rows()) == ["default", "dagger", "dagger · trainer.steps=3000"]
-    assert rows()["default"][2] == "0.410 (0.400–0.420, n=2)" and first in out.read_text() and second in out.read_text()
+    assert list(rows()) == [("default", "A"), ("dagger", "A"), ("dagger · trainer.steps=3000", "F")]
+    assert rows()["default", "A"]["ADE / CV"] == "0.410 (0.400–0.420, n=2)"
+    assert first in out.read_text() and second in out.read_text()
     assert main(["--recipe", str(out), "--bundle", str(tmp_path / "none")]) == 2  # no bundle there, no sweep: refused
 
 def test_open_loop_against_closed_loop_is_a_rank_correlation_with_its_interval():
