@@ -164,14 +164,15 @@ def export(store, parents: list[str], samples: bool = True) -> Bundle:
         for rec in sweep_records(store, parent):
             src = tracking.run_source(store, rec["source_id"])
             tags = src["tags"]
-            chash = tags.get("ablate.config_hash") or rec["tags"].get("ablate.config_hash") or rec["source_id"]  # untagged: its own
+            tagged = tags.get("ablate.config_hash") or rec["tags"].get("ablate.config_hash", "")
+            chash = tagged or rec["source_id"]  # a run without the tag is a configuration of its own
             key = tags.get("ablate.config_key")
             if key is None:  # a run from before the tag: from its logged config
                 text = tracking.run_text(store, rec["source_id"], "config.yaml")
                 resolved = container(OmegaConf.create(text)) if text else None
-                if resolved is not None and config_hash(resolved) != chash:
+                if resolved is not None and tagged and config_hash(resolved) != tagged:
                     raise ValueError(f"run {rec['source_id']}'s config.yaml does not hash to its ablate.config_hash")
-                key = config_key(resolved) if resolved is not None else chash
+                key = config_key(resolved) if resolved is not None else tagged
             r = {**{k: rec[k] for k in ("name", "variant", "status", "error")}, "label": label_of(rec),
                  "metrics": src["metrics"], "parent": parent,
                  "seed": None if rec["seed"] is None else int(rec["seed"]), "run_id": rec["source_id"],

@@ -46,7 +46,7 @@ STUDIES = {
 def describe(lever: str, group: str = "recipe") -> str:
     """The first comment line of conf/<group>/<lever>.yaml after the package line: what the lever changes (and the
     sweep's own setting, where the row has one)."""
-    lever, _, extra = lever.partition(" · ")
+    lever, _, extra = lever.split(" [")[0].partition(" · ")
     path = CONF / group / f"{lever}.yaml"
     lines = [ln[1:].strip() for ln in path.read_text().splitlines() if ln.startswith("#") and "@package" not in ln] \
         if path.exists() else []
@@ -76,13 +76,23 @@ def setting(overrides: str, group: str = "recipe") -> str:
 def collect(b, group: str = "recipe") -> dict[tuple[str, str], dict[str, list[float]]]:
     """(lever, variant) -> metric -> values over seeds, for a bundle's FINISHED runs (one per configuration: a run
     two sweeps share counts once); the lever named with its sweep's own setting, if any
-    ("departures · data.train.departures=0.15")."""
+    ("departures · data.train.departures=0.15"). Runs of two configurations under one name (the configured recipe
+    before and after a default changed) keep apart, each name suffixed with its config key: no run joins another's
+    row."""
     columns = STUDIES[group].columns
-    out: dict[tuple[str, str], dict[str, list[float]]] = {}
+    named = []
     for r in b.finished():
         extra = setting(b.sweeps.get(r.get("parent", ""), {}).get("overrides", ""), group)
         lever = r.get("choices", {}).get(group, "default")
-        cells = out.setdefault((f"{lever} · {extra}" if extra else lever, r["variant"]), {k: [] for k in columns})
+        named.append(((f"{lever} · {extra}" if extra else lever, r["variant"]), r))
+    keys: dict[tuple[str, str], set[str]] = {}
+    for key, r in named:
+        keys.setdefault(key, set()).add(r["config_key"])
+    out: dict[tuple[str, str], dict[str, list[float]]] = {}
+    for (lever, variant), r in named:
+        if len(keys[lever, variant]) > 1:
+            lever = f"{lever} [{r['config_key'][:8]}]"
+        cells = out.setdefault((lever, variant), {k: [] for k in columns})
         for k in columns:
             x = r["metrics"].get(k)
             if x is not None and math.isfinite(x):

@@ -430,3 +430,21 @@ def test_a_log_s_runs_read_n_a_where_they_cannot_have_a_value_and_dash_where_the
     assert "test.cause_lift" in pick(rep) and "closed_loop.score" not in pick(rep)
     assert "n/a: the runs' scenes are logs" in markdown(rep)
     assert "n/a" not in markdown(build([rec("W", "world")]))
+
+
+def test_a_recipe_row_never_pools_two_configurations():
+    """The configured recipe before and after a default changed: two config keys under `default`, two rows, each
+    named by its key; seeds of one configuration share a row."""
+    from ablate.report.bundle import Bundle
+    from ablate.report.recipe import collect
+
+    run = lambda key, seed, ratio: {"status": "FINISHED", "variant": "A", "seed": seed, "config_hash": f"{key}{seed}",
+                                    "config_key": key, "choices": {"recipe": "default"}, "parent": "p",
+                                    "metrics": {"val.ade_ratio": ratio}}
+    b = Bundle([run("old0000000", 0, 0.4), run("old0000000", 1, 0.5), run("new0000000", 0, 0.3)],
+               sweeps={"p": {"overrides": "experiment=recipe", "commit": "c"}})
+    cells = collect(b)
+    assert {k: v["val.ade_ratio"] for k, v in cells.items()} == {("default [old00000]", "A"): [0.4, 0.5],
+                                                                 ("default [new00000]", "A"): [0.3]}
+    b.runs.pop()
+    assert list(collect(b)) == [("default", "A")]
