@@ -19,6 +19,7 @@ COLUMNS = {HEADLINE: "ADE / CV", "val.decision_ade_ratio": "decision / CV", "val
            "train.samples_per_s": "samples/s"}
 DELTAS = (HEADLINE, "val.closed_loop.score")  # each row's change against the default: open loop and closed loop
 COUNTS = ("train.samples_per_s", "train.steps")  # printed without decimals
+COMMITS = "commit"  # a row's cell of the commits that trained its runs: what "the configured recipe" was for them
 CONF = Path(__file__).resolve().parents[2] / "conf"
 
 
@@ -73,7 +74,7 @@ def setting(overrides: str, group: str = "recipe") -> str:
     return " · ".join(kept)
 
 
-def collect(b, group: str = "recipe") -> dict[tuple[str, str], dict[str, list[float]]]:
+def collect(b, group: str = "recipe") -> dict[tuple[str, str], dict[str, list]]:
     """(lever, variant) -> metric -> values over seeds, for a bundle's FINISHED runs (one per configuration: a run
     two sweeps share counts once); the lever named with its sweep's own setting, if any
     ("departures · data.train.departures=0.15"). Runs of two configurations under one name (the configured recipe
@@ -88,7 +89,7 @@ def collect(b, group: str = "recipe") -> dict[tuple[str, str], dict[str, list[fl
     keys: dict[tuple[str, str], set[str]] = {}
     for key, r in named:
         keys.setdefault(key, set()).add(r["config_key"])
-    out: dict[tuple[str, str], dict[str, list[float]]] = {}
+    out: dict[tuple[str, str], dict[str, list]] = {}
     for (lever, variant), r in named:
         if len(keys[lever, variant]) > 1:
             lever = f"{lever} [{r['config_key'][:8]}]"
@@ -97,6 +98,9 @@ def collect(b, group: str = "recipe") -> dict[tuple[str, str], dict[str, list[fl
             x = r["metrics"].get(k)
             if x is not None and math.isfinite(x):
                 cells[k].append(x)
+        commits = cells.setdefault(COMMITS, [])
+        if r.get("commit", "unknown")[:7] not in commits:
+            commits.append(r.get("commit", "unknown")[:7])
     return out
 
 
@@ -104,7 +108,7 @@ def _mean(xs: list[float]) -> float:
     return statistics.fmean(xs) if xs else float("nan")
 
 
-def table(cells: dict[tuple[str, str], dict[str, list[float]]], group: str = "recipe") -> str:
+def table(cells: dict[tuple[str, str], dict[str, list]], group: str = "recipe") -> str:
     """What each row changes, then one row per (row, variant) that has runs: the default's first, a variant's
     rows together, so that the table stays as narrow with six variants as with one."""
     study = STUDIES[group]
@@ -113,14 +117,14 @@ def table(cells: dict[tuple[str, str], dict[str, list[float]]], group: str = "re
     levers = ["default"] + sorted({lv for lv, _ in cells} - {"default"})
     out = [f"| {study.noun} | what it changes |", "|---|---|"]
     out += [f"| `{lv}` | {describe(lv, group)} |" for lv in levers]
-    head = [study.noun, "variant"] + [columns[k] for k in columns] + [f"Δ {columns[k]}" for k in DELTAS]
+    head = [study.noun, "variant", "commit"] + [columns[k] for k in columns] + [f"Δ {columns[k]}" for k in DELTAS]
     out += ["", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for lv in levers:
         for v in variants:
             if (lv, v) not in cells:
                 continue
             c = cells[lv, v]
-            row = [f"`{lv}`", v]
+            row = [f"`{lv}`", v, ", ".join(map(str, c.get(COMMITS, [])))]
             for k in columns:
                 xs = c.get(k, [])
                 cell = "–" if not xs else f"{_mean(xs):.{0 if k in COUNTS else 3}f}"
