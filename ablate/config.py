@@ -183,6 +183,17 @@ def load(overrides: list[str] | tuple[str, ...] = (), hydra_overrides: list[str]
     """Compose conf/config.yaml with Hydra-style overrides (`raster=paper world.dt_s=0.1`) and validate.
     hydra_overrides (`hydra/launcher=local`, `hydra.launcher.n_jobs=2`) are composed too, so that an unknown
     launcher or a typo there fails here, but they do not reach the AppConfig."""
+    return to_object(_compose(overrides, hydra_overrides))
+
+
+def resolved(overrides: list[str] | tuple[str, ...]) -> dict[str, Any]:
+    """What a job of these ablate-train overrides resolves to, as its identity hashes it (ablate.identity.config_key):
+    the config without Hydra's own settings, which the overrides for `hydra` only reach."""
+    own = [o for o in overrides if not o.lstrip("+~").startswith("hydra")]
+    return container(_compose(own, [o for o in overrides if o not in own]))
+
+
+def _compose(overrides: list[str] | tuple[str, ...], hydra_overrides: list[str] | tuple[str, ...]) -> DictConfig:
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
             cfg = compose(config_name="config", overrides=list(overrides) + list(hydra_overrides),
@@ -196,7 +207,7 @@ def load(overrides: list[str] | tuple[str, ...] = (), hydra_overrides: list[str]
         raise ConfigError(_group_file_problem(str(err)) or one_line(err)) from None
     if hydra_overrides:
         cfg = OmegaConf.masked_copy(cfg, [str(k) for k in cfg.keys() if k != "hydra"])
-    return to_object(cfg)
+    return cfg
 
 
 def model_config(variant: str, *overrides: str) -> ModelConfig:

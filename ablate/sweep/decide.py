@@ -4,7 +4,7 @@
     ablate-decide experiment=ablation max_seeds=12 budget_min=150 results=docs/results.md
 
 Round by round: train the seeds the round needs (`ablate-train -m`, the real sweep path: runs already in the store
-are reused by config hash), join them to the study's results bundle (`bundle=`, default docs/results/study), record
+are reused by config hash), join them to the study's results bundle (`bundle=`, default docs/results/study3), record
 the look, recompute the claims (`ablate.report.claims`: Holm within each family, each claim's level spent over its
 looks), and plan the next round: `seeds_per_round` more seeds, only for the configurations an undecided claim
 compares. It stops when every claim is decided, at `max_seeds`, or when the next round, timed from the runs' own
@@ -32,7 +32,7 @@ from ablate.report.claims import ClaimsConfig, Result, load_config, markdown
 log = logging.getLogger("ablate.decide")
 ROOT = Path(__file__).resolve().parents[2]
 CLAIMS = ROOT / "conf" / "claims" / "paper.yaml"
-KEYS: dict[str, str | int | float] = {"max_seeds": 12, "budget_min": 150.0, "seeds_per_round": 3, "bundle": "docs/results/study", "results": "",
+KEYS: dict[str, str | int | float] = {"max_seeds": 12, "budget_min": 150.0, "seeds_per_round": 3, "bundle": "docs/results/study3", "results": "",
         "root": "runs", "claims": str(CLAIMS), "any_code": "false", "save_every_s": 60.0}
 
 
@@ -202,6 +202,24 @@ def same_code(b: Bundle, bundle: Path) -> None:
                          "any_code=true to pair runs of both")
 
 
+def same_config(b: Bundle, s: Settings) -> None:
+    """Refuse, before anything trains, a study whose bundle's runs of a row were trained at another configuration
+    than the study's overrides give that row now (a default of conf/ changed, or a key was added): its new runs could
+    not join the bundle (a row pairs one configuration, Bundle.add only_known), so the study would train for nothing."""
+    from ablate.config import resolved
+    from ablate.identity import config_key
+    from ablate.report.table import label_of
+
+    theirs = {label_of(r): (r["config_key"], r["commit"][:12]) for r in b.finished() if r.get("config_key")}
+    for label, (key, commit) in sorted(theirs.items()):
+        mine = config_key(resolved([*s.overrides, *label_overrides(label)]))
+        if mine != key:
+            raise StudyError(f"the bundle {s.bundle}'s runs of {label} were trained at another configuration than "
+                             f"`{' '.join(s.overrides)}` gives now (config key {key}, now {mine}): continue the study "
+                             f"from the commit that trained them (`git worktree add ../study {commit}`, then the same "
+                             "command there), or give another bundle=PATH for a new study")
+
+
 def run(s: Settings) -> int:
     from ablate import tracking
 
@@ -215,6 +233,7 @@ def run(s: Settings) -> int:
                          "overrides to continue it, or another bundle=PATH for a new study")
     b.study = {**b.study, **study, **({"any_code": True} if s.any_code else {})}
     same_code(b, s.bundle)
+    same_config(b, s)
     store = tracking.open_store(tracking.TrackingConfig(root=s.root))
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     results = evaluate(b)

@@ -12,6 +12,8 @@ hydra:
     params:
       variant: F,E,D,C,B,A   # the slowest first: no core idles at the end
       seed: 0
+data:
+  recovery: {rounds: 1, scenes: 2, horizon_s: 2.0}   # the ablation's recovery data, one small round
 interpret:  # a lighter interpretability pass: the panel stays complete
   counterfactuals: 16
   episodes: 1

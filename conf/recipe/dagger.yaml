@@ -1,7 +1,7 @@
 # @package _global_
 # expert-labelled recovery data (DAgger): two rounds, at half and three quarters of training, of 32 training scenes driven by the policy, their visited states labelled by the expert; a quarter of every batch from them
-# (at 1,000 steps it costs A in closed loop; with trainer.steps=3000 A and E drive 0.85 on validation, C 0.75, F 0.73, D 0.68:
-# docs/recipe.md, docs/findings.md. Not the default: the ablation at that length takes about 4.4 h on two cores)
+# (on in experiment=ablation and experiment=recipe, at 3,000 steps: docs/recipe.md, docs/findings.md; at 1,000 steps it
+# costs A in closed loop; recipe=no_recovery turns it off. Here for the experiments that lack it)
 data:
   recovery:
     rounds: 2

@@ -68,6 +68,30 @@ def test_a_study_computed_by_other_code_is_refused_before_anything_trains(tmp_pa
     decide.same_code(Bundle(), tmp_path)  # a new study
 
 
+def test_a_study_trained_at_another_configuration_is_refused_before_anything_trains(tmp_path):
+    """A changed default of conf/ gives the study's rows new config keys: their runs could never join the bundle.
+    The study says so, and which commit trained the bundle's runs, before it trains."""
+    from ablate.config import resolved
+    from ablate.identity import config_key
+    from ablate.report.bundle import Bundle
+
+    overrides = ["experiment=smoke", "trainer.steps=3", "hydra.sweep.dir=/tmp/x"]
+    s = parse([*overrides, f"bundle={tmp_path}"])
+
+    def bundle(key: str) -> Bundle:
+        return Bundle(runs=[{"status": "FINISHED", "label": "B · recipe=sequential_init", "variant": "B",
+                             "config_key": key, "commit": "45a5653665ed" + "0" * 28}])
+
+    mine = config_key(resolved(["experiment=smoke", "trainer.steps=3", "variant=B", "recipe=sequential_init"]))
+    decide.same_config(bundle(mine), s)  # the same configuration: the study goes on
+    decide.same_config(Bundle(), s)  # a new study
+    with pytest.raises(StudyError, match=rf"runs of B · recipe=sequential_init were trained at another configuration "
+                                         rf".*config key {'0' * 16}, now {mine}.*git worktree add \.\./study 45a5653665ed"):
+        decide.same_config(bundle("0" * 16), s)
+    with pytest.raises(StudyError, match="another configuration"):  # a default changed: trainer.steps, here
+        decide.same_config(bundle(mine), parse(["experiment=smoke", f"bundle={tmp_path}"]))
+
+
 def test_a_row_label_trains_runs_labelled_as_that_row(monkeypatch):
     """A claim's side may be a row of its own (`B · recipe=sequential_init`): the study's ablate-train call gives its
     runs that label, as the sweep's jobs compute it (run_label over the job's overrides and the swept keys)."""

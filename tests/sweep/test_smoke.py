@@ -45,6 +45,7 @@ def test_the_smoke_sweep_trains_all_six_variants(smoke):
         m = r.data.metrics  # the validation scenes driven too (what a recipe is chosen on), and the IDM reference
         assert "ablate.val_closed_loop_error" not in r.data.tags and m["val.closed_loop.scenes"] == 4
         assert 0 <= m["val.closed_loop.score"] <= 1 and "closed_loop_ref.idm.score" in m
+        assert m["recovery.round_s"] > 0 and "recovery.samples" in m  # the ablation's recovery data, one small round
 
 
 def _open(data: bytes, name: str) -> Image.Image:

@@ -28,7 +28,10 @@ def test_every_experiment_composes_and_changes_what_it_says(name):
     if name == "paper":
         assert cfg.raster.size_px == 400 and cfg.model.feature_net.out_channels == 128
     if name == "ablation":
-        assert cfg.trainer.steps == 1000 and cfg.closed_loop.enabled
+        assert cfg.trainer.steps == 3000 and cfg.data.recovery.rounds == 2 and cfg.closed_loop.enabled
+    if name == "recipe":  # trained as the ablation trains: the levers are chosen at the budget they are used at
+        ablation = load(["experiment=ablation"])
+        assert (cfg.trainer.steps, cfg.data.recovery) == (ablation.trainer.steps, ablation.data.recovery)
 
 
 BAD = [

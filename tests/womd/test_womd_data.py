@@ -140,7 +140,7 @@ def test_a_smoke_sweep_on_a_womd_shard_reports_its_cause_columns_as_n_a(shards):
     data = ["data=womd", f"data.womd.path={shards / 'shards'}", f"data.root={shards / 'cache'}"]
     built = cli("build", *data, "raster=smoke", "--quiet")
     assert built.returncode == 0, built.stderr
-    r = subprocess.run([sys.executable, "-m", "ablate.train", "experiment=smoke", *data, "variant=A,F",
+    r = subprocess.run([sys.executable, "-m", "ablate.train", "experiment=smoke", *data, "data.recovery.rounds=0", "variant=A,F",
                         f"tracking.root={shards / 'runs'}"], capture_output=True, text=True, cwd=shards)
     assert r.returncode == 0, r.stderr[-3000:]
     table = r.stdout[r.stdout.index("| configuration |"):]
