@@ -1,5 +1,7 @@
 """Spatial attention kinds. Each maps features F (B, d, h, w) to weights alpha (B, h, w) that sum to
-one over all h*w positions: a softmax over the flattened grid, not over one axis (paper sec. 3.2)."""
+one over all h*w positions: a softmax over the flattened grid, not over one axis (paper sec. 3.2). The layer that
+makes the logit has no bias: a softmax over positions is blind to a shift shared by all of them, so a bias there could
+never learn."""
 
 from __future__ import annotations
 
@@ -36,13 +38,15 @@ def _none(d: int, hidden: int, norm: str = "batch") -> None:
 @ATTENTION.register("mlp")
 def _mlp(d: int, hidden: int, norm: str = "batch") -> nn.Module:
     """alpha_i = f_MLP(f_i): a per-location MLP (1x1 convolutions), the paper's B and its "local" C/D."""
-    return _Attention(nn.Sequential(nn.Conv2d(d, hidden, 1), nn.ReLU(inplace=True), nn.Conv2d(hidden, 1, 1)))
+    return _Attention(nn.Sequential(nn.Conv2d(d, hidden, 1), nn.ReLU(inplace=True),
+                                    nn.Conv2d(hidden, 1, 1, bias=False)))
 
 
 @ATTENTION.register("local")
 def _local(d: int, hidden: int, norm: str = "batch") -> nn.Module:
     """A 3x3 context around each location (Seo et al. 2016)."""
-    return _Attention(nn.Sequential(nn.Conv2d(d, hidden, 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(hidden, 1, 1)))
+    return _Attention(nn.Sequential(nn.Conv2d(d, hidden, 3, padding=1), nn.ReLU(inplace=True),
+                                    nn.Conv2d(hidden, 1, 1, bias=False)))
 
 
 class AtrousLogits(nn.Module):
@@ -59,7 +63,7 @@ class AtrousLogits(nn.Module):
                                  bn, nn.ReLU(inplace=True))
 
         self.branches = nn.ModuleList([branch(1, 1), branch(3, 2), branch(3, 4)])
-        self.out = nn.Conv2d(3 * d, 1, 1)
+        self.out = nn.Conv2d(3 * d, 1, 1, bias=False)
 
     def forward(self, f: torch.Tensor) -> torch.Tensor:
         return self.out(torch.cat([b(f) for b in self.branches], dim=1))  # (B, 3d, h, w) -> (B, 1, h, w)

@@ -77,7 +77,8 @@ def one_step(m) -> list[str]:
     loss = total(out, targets(batch, m.grid, m.steps), LossWeights())[0]
     loss.backward()
     assert torch.isfinite(loss)
-    dead = [n for n, p in m.named_parameters() if p.grad is None or p.grad.abs().sum() == 0]
+    # dead: no gradient, or one at float noise (a bias before a softmax that is blind to it sums to ~1e-9, not 0)
+    dead = [n for n, p in m.named_parameters() if p.grad is None or p.grad.abs().max() < 1e-7]
     opt.step()
     return dead
 
