@@ -198,8 +198,9 @@ def same_code(b: Bundle, bundle: Path) -> None:
         code, commit = sorted(theirs.items())[0]
         raise StudyError(f"the bundle {bundle}'s runs were computed by other code than this checkout's (computing "
                          f"digest {code} at commit {commit}, this checkout's {mine}): continue the study from that "
-                         f"commit (`git worktree add ../study {commit}`, then the same command there), or give "
-                         "any_code=true to pair runs of both")
+                         f"commit (`git worktree add ../study {commit}`, then there the same command with "
+                         f"bundle={bundle.resolve()}, so that the new runs join this bundle), or give any_code=true to "
+                         "pair runs of both")
 
 
 def same_config(b: Bundle, s: Settings) -> None:
@@ -216,8 +217,9 @@ def same_config(b: Bundle, s: Settings) -> None:
         if mine != key:
             raise StudyError(f"the bundle {s.bundle}'s runs of {label} were trained at another configuration than "
                              f"`{' '.join(s.overrides)}` gives now (config key {key}, now {mine}): continue the study "
-                             f"from the commit that trained them (`git worktree add ../study {commit}`, then the same "
-                             "command there), or give another bundle=PATH for a new study")
+                             f"from the commit that trained them (`git worktree add ../study {commit}`, then there the "
+                             f"same command with bundle={s.bundle.resolve()}, so that the new runs join this bundle), or "
+                             "give another bundle=PATH for a new study")
 
 
 def run(s: Settings) -> int:

@@ -53,15 +53,16 @@ def test_the_study_refuses_what_it_chooses_itself_and_bad_settings():
 
 def test_a_study_computed_by_other_code_is_refused_before_anything_trains(tmp_path):
     """Its new rounds could not be paired with its old ones (report.render.MixedCode): the study says which commit
-    to continue it from, unless any_code=true pairs them on purpose."""
+    to continue it from, into this bundle (the commit's own copy of it is older), unless any_code=true pairs them on
+    purpose."""
     from ablate.identity import code_digest
     from ablate.report.bundle import Bundle
 
     def bundle(code: str, **study) -> Bundle:
         return Bundle(runs=[{"status": "FINISHED", "code": code, "commit": "45a5653665ed" + "0" * 28}], study=study)
 
-    with pytest.raises(StudyError, match=r"computing digest 000000000000 at commit 45a5653665ed.*git worktree add "
-                                         r"\.\./study 45a5653665ed"):
+    with pytest.raises(StudyError, match=rf"computing digest 000000000000 at commit 45a5653665ed.*git worktree add "
+                                         rf"\.\./study 45a5653665ed.*bundle={tmp_path}, so that the new runs join"):
         decide.same_code(bundle("0" * 12), tmp_path)
     decide.same_code(bundle("0" * 12, any_code=True), tmp_path)  # on purpose
     decide.same_code(bundle(code_digest()), tmp_path)  # this checkout's own
@@ -86,7 +87,8 @@ def test_a_study_trained_at_another_configuration_is_refused_before_anything_tra
     decide.same_config(bundle(mine), s)  # the same configuration: the study goes on
     decide.same_config(Bundle(), s)  # a new study
     with pytest.raises(StudyError, match=rf"runs of B · recipe=sequential_init were trained at another configuration "
-                                         rf".*config key {'0' * 16}, now {mine}.*git worktree add \.\./study 45a5653665ed"):
+                                         rf".*config key {'0' * 16}, now {mine}.*git worktree add \.\./study 45a5653665ed"
+                                         rf".*bundle={tmp_path}"):
         decide.same_config(bundle("0" * 16), s)
     with pytest.raises(StudyError, match="another configuration"):  # a default changed: trainer.steps, here
         decide.same_config(bundle(mine), parse(["experiment=smoke", f"bundle={tmp_path}"]))
