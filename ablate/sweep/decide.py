@@ -185,6 +185,13 @@ def _keep(b: Bundle, store, before: set[str], s: Settings, stop: threading.Event
             log.warning("could not keep this round's finished runs yet: %s", err)
 
 
+def _go_on_from(commit: str, bundle: Path) -> str:
+    """How a refused study goes on from the commit that trained its runs: into this bundle, whose copy at that
+    commit is older."""
+    return (f"`git worktree add ../study {commit}`, then there the same command with bundle={bundle.resolve()}, so "
+            "that the new runs join this bundle")
+
+
 def same_code(b: Bundle, bundle: Path) -> None:
     """Refuse, before anything trains, a study whose runs were computed by other computing code than this
     checkout's (ablate.identity.COMPUTING): its claims would refuse to pair the new rounds with the old ones
@@ -198,9 +205,7 @@ def same_code(b: Bundle, bundle: Path) -> None:
         code, commit = sorted(theirs.items())[0]
         raise StudyError(f"the bundle {bundle}'s runs were computed by other code than this checkout's (computing "
                          f"digest {code} at commit {commit}, this checkout's {mine}): continue the study from that "
-                         f"commit (`git worktree add ../study {commit}`, then there the same command with "
-                         f"bundle={bundle.resolve()}, so that the new runs join this bundle), or give any_code=true to "
-                         "pair runs of both")
+                         f"commit ({_go_on_from(commit, bundle)}), or give any_code=true to pair runs of both")
 
 
 def same_config(b: Bundle, s: Settings) -> None:
@@ -217,9 +222,8 @@ def same_config(b: Bundle, s: Settings) -> None:
         if mine != key:
             raise StudyError(f"the bundle {s.bundle}'s runs of {label} were trained at another configuration than "
                              f"`{' '.join(s.overrides)}` gives now (config key {key}, now {mine}): continue the study "
-                             f"from the commit that trained them (`git worktree add ../study {commit}`, then there the "
-                             f"same command with bundle={s.bundle.resolve()}, so that the new runs join this bundle), or "
-                             "give another bundle=PATH for a new study")
+                             f"from the commit that trained them ({_go_on_from(commit, s.bundle)}), or give another "
+                             "bundle=PATH for a new study")
 
 
 def run(s: Settings) -> int:
