@@ -21,6 +21,7 @@ NOT_IDENTITY = (*LOCATIONS, "tracking", "data.workers", "force", "resume", "reus
 # interpretability, closed loop); not the orchestration or the reports, so that a docs or report change reuses runs
 COMPUTING = ("world", "raster", "data", "nn", "models", "interpret", "drive", "losses.py", "metrics.py", "engine.py",
              "evaluation.py", "checkpoint.py", "recipe.py")
+RUN_FROM = ("ablate", "conf", "pyproject.toml")  # what a run is computed from: uncommitted changes here make it dirty
 PARENT_ENV = "ABLATE_PARENT_RUN_ID"
 SWEPT_ENV = "ABLATE_SWEPT_KEYS"  # the keys a sweep's command line sweeps (`model/attention=atrous,local`), for its jobs
 
@@ -80,11 +81,13 @@ def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def git_commit() -> str:
+def git_commit(root: Path | None = None) -> str:
+    """HEAD, with "-dirty" where the checkout's code, configuration or dependencies (RUN_FROM) differ from it; a
+    study's own bundle or a document written into the checkout leaves its later runs clean."""
     try:
-        root = Path(__file__).resolve().parents[1]
+        root = root or Path(__file__).resolve().parents[1]
         out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no", "--", *RUN_FROM],
                                capture_output=True, text=True, timeout=5).stdout.strip()
         return out.stdout.strip() + ("-dirty" if dirty else "") if out.returncode == 0 else "unknown"
     except (OSError, subprocess.SubprocessError):
