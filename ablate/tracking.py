@@ -471,8 +471,16 @@ def latest_sweep(store: Store) -> str | None:
 
 
 def artifact_names(store: Store, run_id: str, folder: str | None = None) -> set[str]:
-    """The artifact paths at the top of a run (or of one of its folders)."""
-    return {a.path for a in store.client.list_artifacts(run_id, folder)}
+    """The artifact paths at the top of a run (or of one of its folders); none for a run this store does not hold (a
+    bundle pools the runs of several stores)."""
+    from mlflow.exceptions import MlflowException
+
+    try:
+        return {a.path for a in store.client.list_artifacts(run_id, folder)}
+    except MlflowException as err:
+        if err.error_code != "RESOURCE_DOES_NOT_EXIST":
+            raise
+        return set()
 
 
 def fetch_artifact(store: Store, run_id: str, path: str, into: Path) -> Path | None:

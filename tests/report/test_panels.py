@@ -32,3 +32,23 @@ def test_no_kept_panels_is_no_panel():
     from pathlib import Path
 
     assert _kept_panels(Path("/nonexistent"), Bundle()) == {}
+
+
+def test_a_bundle_run_that_the_store_does_not_hold_leaves_its_variant_to_a_seed_the_store_has(tmp_path):
+    """A bundle pools the runs of several stores (rounds trained on other machines): the panels come from the runs of
+    the store at hand, where another seed of the variant has them."""
+    from types import SimpleNamespace
+
+    from ablate.report.html import fetch
+    from ablate.tracking import TrackingConfig, open_store
+
+    store = open_store(TrackingConfig(root=str(tmp_path / "runs")))
+    held = store.client.create_run(store.experiment_id).info.run_id
+    (tmp_path / "interpret").mkdir()
+    (tmp_path / "interpret" / "gallery.png").write_bytes(b"\x89PNG B")
+    store.client.log_artifacts(held, str(tmp_path / "interpret"), "interpret")
+    elsewhere = "0e25534813714920a0dbf49293df82f8"  # seed 0, trained into another store
+    rows = [dict(run("B", rid), seed=s, source_id=rid) for s, rid in ((0, elsewhere), (1, held))]
+    chosen: dict[str, str] = {}
+    got = fetch(store, SimpleNamespace(runs=rows), tmp_path / "fetched", chosen=chosen)
+    assert chosen == {"B": held} and (got["B"] / "gallery.png").read_bytes() == b"\x89PNG B"
