@@ -1,5 +1,6 @@
 """The committed results documents are what their committed bundles compute, to the last digit:
-`ablate-report --bundle docs/results/study2 --results docs/results.md` (the study),
+`ablate-report --bundle docs/results/study3 --results docs/results.md` (the study at the adopted recipe),
+`ablate-report --bundle docs/results/study2 --results docs/study2.md` (the study before it),
 `ablate-report --bundle docs/results/attention --results docs/attention.md` (attention that explains, at a later
 commit) and `ablate-report --bundle docs/results/study --results docs/study1.md` (the first study) reproduce their
 claims and their tables; `ablate-report --recipe docs/recipe.md --bundle docs/results/recipe` (the recipe's own
@@ -21,7 +22,8 @@ def table_rows(text: str) -> list[str]:
                                                              "| D |", "| E |", "| F |"))]
 
 
-@pytest.mark.parametrize(("doc", "bundle"), [pytest.param("results.md", "study2", marks=pytest.mark.slow),
+@pytest.mark.parametrize(("doc", "bundle"), [pytest.param("results.md", "study3", marks=pytest.mark.slow),
+                                            pytest.param("study2.md", "study2", marks=pytest.mark.slow),
                                             pytest.param("attention.md", "attention", marks=pytest.mark.slow),
                                             pytest.param("study1.md", "study", marks=pytest.mark.slow)])
 def test_the_committed_results_are_what_their_bundle_computes(tmp_path, doc, bundle):
