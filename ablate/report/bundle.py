@@ -68,6 +68,13 @@ class Bundle:
             added += 1
         return added
 
+    def held(self, runs: list[dict]) -> list[tuple[dict, dict]]:
+        """The finished runs that `add` leaves out because the bundle holds another finished run of their config
+        hash (the same configuration, trained again: at other code, or into another store), each with that run."""
+        have = {r["config_hash"]: r for r in self.finished()}
+        return [(r, have[r["config_hash"]]) for r in runs if r["status"] == "FINISHED" and r["config_hash"] in have
+                and have[r["config_hash"]]["run_id"] != r["run_id"]]
+
     def by_label(self) -> dict[str, dict[int, dict[str, np.ndarray]]]:
         """label -> seed -> per-sample metrics, for the claims; two configurations under one label refuse."""
         out: dict[str, dict[int, dict[str, np.ndarray]]] = {}

@@ -94,6 +94,7 @@ def _study(args, group: str, store, parents: list[str]) -> int:
     grows by sweeps across machines."""
     from ablate.report.bundle import Bundle, export, load, save
     from ablate.report.docs import _report_command, write_study
+    from ablate.report.table import label_of
     from ablate.tracking import TrackingError
 
     path = Path(args.recipe or args.shapes)
@@ -103,6 +104,11 @@ def _study(args, group: str, store, parents: list[str]) -> int:
         b = load(folder) if folder is not None and ((folder / "runs.json").exists() or not parents) else Bundle()
         if parents:
             new = export(store, parents, samples=False)
+            for r, old in b.held(new.runs):
+                print(f"ablate-report: run {r['run_id']} ({label_of(r)}, seed {r['seed']}, commit {r['commit'][:7]}) "
+                      f"stays out of {folder or 'the table'}: it holds run {old['run_id']} of the same configuration "
+                      f"(commit {old['commit'][:7]}), one run per configuration; for both, give this sweep a bundle "
+                      "of its own (--bundle NEW_FOLDER)", file=sys.stderr)
             joined = b.add(new.runs, {})
             b.sweeps.update({p: new.sweeps[p] for p in parents})
             if folder is not None:

@@ -169,3 +169,14 @@ def test_a_results_document_from_a_bundle_alone_creates_no_store(tmp_path, capsy
     assert "| primary |" in (tmp_path / "results.md").read_text()
     assert not list((tmp_path / "runs").iterdir())
     assert f"no store for the panels (none under {tmp_path / 'runs'}" in capsys.readouterr().err
+
+
+def test_a_configuration_trained_again_is_named_as_staying_out_and_stays_out():
+    b = Bundle()
+    b.add([record("A", 0), record("A", 1, status="RUNNING")], {})
+    again = dict(record("A", 0), run_id="rA0-later", commit="def")  # the same config hash, trained again at other code
+    replaces = dict(record("A", 1), run_id="rA1-later")  # finishes what the bundle holds unfinished
+    new = [again, replaces, record("A", 2), dict(record("A", 3), status="FAILED")]
+    assert b.held(new) == [(again, b.runs[0])]
+    assert b.add(new, {}) == 3  # A seed 1 replaced, seeds 2 and 3 joined; seed 0's second run stays out
+    assert [r["run_id"] for r in b.runs if r["seed"] == 0] == ["rA0default"]
