@@ -4,7 +4,8 @@
 `ablate-report --bundle docs/results/attention --results docs/attention.md` (attention that explains, at a later
 commit) and `ablate-report --bundle docs/results/study --results docs/study1.md` (the first study) reproduce their
 claims and their tables; `ablate-report --recipe docs/recipe.md --bundle docs/results/recipe` (the recipe's own
-ablation) its whole document."""
+ablation) and `ablate-report --recipe docs/recovery.md --bundle docs/results/recovery` (its recovery rounds, at one
+commit) their whole documents."""
 
 from pathlib import Path
 
@@ -43,10 +44,11 @@ def test_the_committed_results_are_what_their_bundle_computes(tmp_path, doc, bun
             assert (tmp_path / ln.split("](")[1].rstrip(")")).is_file(), ln
 
 
-def test_the_committed_recipe_table_is_what_its_bundle_computes(tmp_path):
+@pytest.mark.parametrize(("doc", "bundle"), [("recipe.md", "recipe"), ("recovery.md", "recovery")])
+def test_the_committed_recipe_tables_are_what_their_bundles_compute(tmp_path, doc, bundle):
     from ablate.report.cli import main
 
-    assert main(["--recipe", str(tmp_path / "recipe.md"), "--bundle", str(ROOT / "docs" / "results" / "recipe")]) == 0
-    written = (tmp_path / "recipe.md").read_text().replace(str(tmp_path / "recipe.md"), "docs/recipe.md")
-    assert written.replace(str(ROOT / "docs" / "results" / "recipe"), "docs/results/recipe") == \
-        (ROOT / "docs" / "recipe.md").read_text()
+    assert main(["--recipe", str(tmp_path / doc), "--bundle", str(ROOT / "docs" / "results" / bundle)]) == 0
+    written = (tmp_path / doc).read_text().replace(str(tmp_path / doc), f"docs/{doc}")
+    assert written.replace(str(ROOT / "docs" / "results" / bundle), f"docs/results/{bundle}") == \
+        (ROOT / "docs" / doc).read_text()
