@@ -106,7 +106,7 @@ def _study(args, group: str, store, parents: list[str]) -> int:
             new = export(store, parents, samples=False)
             for r, old in b.held(new.runs):
                 print(f"ablate-report: run {r['run_id']} ({label_of(r)}, seed {r['seed']}, commit {r['commit'][:7]}) "
-                      f"stays out of {folder or 'the table'}: it holds run {old['run_id']} of the same configuration "
+                      f"stays out of {folder}: it holds run {old['run_id']} of the same configuration "
                       f"(commit {old['commit'][:7]}), one run per configuration; for both, give this sweep a bundle "
                       "of its own (--bundle NEW_FOLDER)", file=sys.stderr)
             joined = b.add(new.runs, {})
