@@ -20,6 +20,7 @@ COLUMNS = {HEADLINE: "ADE / CV", "val.decision_ade_ratio": "decision / CV", "val
 DELTAS = (HEADLINE, "val.closed_loop.score")  # each row's change against the default: open loop and closed loop
 COUNTS = ("train.samples_per_s", "train.steps")  # printed without decimals
 COMMITS = "commit"  # a row's cell of the commits that trained its runs: what "the configured recipe" was for them
+SETTING = "setting"  # a row's sweep setting ("trainer.steps=3000"): its baseline is the default at the same setting
 CONF = Path(__file__).resolve().parents[2] / "conf"
 
 
@@ -74,41 +75,53 @@ def setting(overrides: str, group: str = "recipe") -> str:
     return " · ".join(kept)
 
 
-def collect(b, group: str = "recipe") -> dict[tuple[str, str], dict[str, list]]:
-    """(lever, variant) -> metric -> values over seeds, for a bundle's FINISHED runs (one per configuration: a run
-    two sweeps share counts once); the lever named with its sweep's own setting, if any
-    ("departures · data.train.departures=0.15"). Runs of two configurations under one name (the configured recipe
-    before and after a default changed) keep apart, each name suffixed with its config key: no run joins another's
-    row."""
+def collect(b, group: str = "recipe") -> dict[tuple[str, str], dict]:
+    """(lever, variant) -> metric -> {seed: value}, for a bundle's FINISHED runs (one per configuration: a run
+    two sweeps share counts once), plus the row's commits (COMMITS) and its sweep setting (SETTING); the lever
+    named with its sweep's own setting, if any ("departures · data.train.departures=0.15"). Runs of two
+    configurations under one name (the configured recipe before and after a default changed) keep apart, each name
+    suffixed with its config key: no run joins another's row."""
     columns = STUDIES[group].columns
     named = []
     for r in b.finished():
         extra = setting(b.sweeps.get(r.get("parent", ""), {}).get("overrides", ""), group)
         lever = r.get("choices", {}).get(group, "default")
-        named.append(((f"{lever} · {extra}" if extra else lever, r["variant"]), r))
+        named.append(((f"{lever} · {extra}" if extra else lever, r["variant"]), extra, r))
     keys: dict[tuple[str, str], set[str]] = {}
-    for key, r in named:
+    for key, _, r in named:
         keys.setdefault(key, set()).add(r["config_key"])
-    out: dict[tuple[str, str], dict[str, list]] = {}
-    for (lever, variant), r in named:
+    out: dict[tuple[str, str], dict] = {}
+    for i, ((lever, variant), extra, r) in enumerate(named):
         if len(keys[lever, variant]) > 1:
             lever = f"{lever} [{r['config_key'][:8]}]"
-        cells = out.setdefault((lever, variant), {k: [] for k in columns})
+        cells = out.setdefault((lever, variant), {**{k: {} for k in columns}, COMMITS: [], SETTING: extra})
+        seed = r["seed"] if r.get("seed") is not None else f"run{i}"  # a run without a seed pairs with none
         for k in columns:
             x = r["metrics"].get(k)
             if x is not None and math.isfinite(x):
-                cells[k].append(x)
-        commits = cells.setdefault(COMMITS, [])
-        if r.get("commit", "unknown")[:7] not in commits:
-            commits.append(r.get("commit", "unknown")[:7])
+                cells[k][seed] = x
+        if r.get("commit", "unknown")[:7] not in cells[COMMITS]:
+            cells[COMMITS].append(r.get("commit", "unknown")[:7])
     return out
+
+
+def delta(mine: dict, base: dict) -> str:
+    """The row's change against its baseline, paired by seed: the mean difference over the seeds both have, with
+    its 95 % t-interval where there are two or more; "–" where they share no seed."""
+    from ablate.report.claims import interval
+
+    common = sorted(set(mine) & set(base), key=str)
+    if not common:
+        return "–"
+    mean, (lo, hi) = interval([mine[s] - base[s] for s in common])
+    return f"{mean:+.3f}" + (f" [{lo:+.3f}, {hi:+.3f}], n={len(common)}" if len(common) > 1 else " (n=1)")
 
 
 def _mean(xs: list[float]) -> float:
     return statistics.fmean(xs) if xs else float("nan")
 
 
-def table(cells: dict[tuple[str, str], dict[str, list]], group: str = "recipe") -> str:
+def table(cells: dict[tuple[str, str], dict], group: str = "recipe") -> str:
     """What each row changes, then one row per (row, variant) that has runs: the default's first, a variant's
     rows together, so that the table stays as narrow with six variants as with one."""
     study = STUDIES[group]
@@ -124,23 +137,25 @@ def table(cells: dict[tuple[str, str], dict[str, list]], group: str = "recipe") 
             if (lv, v) not in cells:
                 continue
             c = cells[lv, v]
-            row = [f"`{lv}`", v, ", ".join(map(str, c.get(COMMITS, [])))]
+            row = [f"`{lv}`", v, ", ".join(c[COMMITS])]
             for k in columns:
-                xs = c.get(k, [])
+                xs = list(c[k].values())
                 cell = "–" if not xs else f"{_mean(xs):.{0 if k in COUNTS else 3}f}"
                 if xs and k == HEADLINE:  # its range over seeds, and how many
                     cell += f" ({min(xs):.3f}–{max(xs):.3f}, n={len(xs)})" if len(xs) > 1 else f" (n={len(xs)})"
                 row.append(cell)
+            base = cells.get((f"default · {c[SETTING]}", v)) or cells.get(("default", v))
             for k in DELTAS:
-                base, mine = cells.get(("default", v), {}).get(k, []), c.get(k, [])
-                row.append("–" if lv == "default" or not base or not mine else f"{_mean(mine) - _mean(base):+.3f}")
+                row.append("–" if lv.startswith("default") or base is None else delta(c[k], base[k]))
             out.append("| " + " | ".join(row) + " |")
     out += ["", "ADE / CV: validation ADE over constant velocity's on the same samples, mean over seeds with their range (lower is better); "
             "decision: samples where the expert departs from constant velocity by more than 1 m; rest: the others. "
             "CL: the validation scenes driven in closed loop (closed_loop.val_scenes): the mean score (higher is "
             "better) and the share of scenes with an at-fault collision, speeding, stuck (stopped where the expert went on), "
             "a red light run or a stop sign not stopped at. "
-            f"Δ: the {study.noun}'s value minus the configured default's (ADE / CV: negative helps; CL score: "
-            "positive helps)." + (" steps: the training steps each run reached in the same time (trainer.budget_s)."
+            f"Δ: the {study.noun}'s value minus the configured default's (at the row's sweep setting where the table "
+            "has that default), paired by seed: the mean difference over the seeds both rows have, with its 95 % "
+            "t-interval and how many seeds pair (ADE / CV: negative helps; CL score: positive helps); – where they "
+            "share no seed." + (" steps: the training steps each run reached in the same time (trainer.budget_s)."
                          if "train.steps" in columns else "")]
     return "\n".join(out)

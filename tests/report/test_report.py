@@ -257,8 +257,9 @@ def test_the_shapes_table_groups_by_shape_shows_the_seeds_range_and_the_steps_ea
     assert list(what) == ["default", "stride_4"] and list(rows) == [("default", "A"), ("stride_4", "A")]
     base, other = rows["default", "A"], rows["stride_4", "A"]
     assert base["ADE / CV"] == "0.550 (0.500–0.600, n=2)" and base["steps"] == "600"
-    assert other["steps"] == "300" and other["Δ ADE / CV"] == "+0.250" and base["Δ ADE / CV"] == "–"
-    assert other["CL score"] == "0.200" and other["Δ CL score"] == "-0.250"  # closed loop too
+    # paired by seed: +0.1 and +0.4, their mean and 95 % t-interval (t at 1 degree of freedom, 12.706 x 0.15)
+    assert other["steps"] == "300" and other["Δ ADE / CV"] == "+0.250 [-1.656, +2.156], n=2" and base["Δ ADE / CV"] == "–"
+    assert other["CL score"] == "0.200" and other["Δ CL score"] == "-0.250 [-2.156, +1.656], n=2"  # closed loop too
     assert base["CL stuck"] == "0.050" and base["CL red light"] == "–"  # what each failed by
     assert "stride 4 instead of 8" in what["stride_4"]  # what it changes: the shape file's own comment
 
@@ -433,6 +434,29 @@ def test_a_log_s_runs_read_n_a_where_they_cannot_have_a_value_and_dash_where_the
     assert "n/a" not in markdown(build([rec("W", "world")]))
 
 
+def test_a_lever_s_change_pairs_the_seeds_both_rows_have_against_the_default_at_its_own_setting():
+    """Δ is paired by seed (a seed only one row has stays out of it) and taken against the default trained at the
+    lever's sweep setting where the table has that default (else the plain default); a lever that shares no seed
+    with its default shows none."""
+    from ablate.report.bundle import Bundle
+    from ablate.report.recipe import collect, table
+
+    def run(lever, parent, seed, score):
+        return {"status": "FINISHED", "variant": "A", "seed": seed, "config_hash": f"{lever}{parent}{seed}",
+                "config_key": lever + parent, "choices": {"recipe": lever}, "parent": parent, "commit": "abcdef0",
+                "metrics": {"val.ade_ratio": 0.3, "val.closed_loop.score": score}}
+
+    b = Bundle([run("default", "p", 0, 0.5), run("default", "p", 1, 0.7), run("default", "p", 9, 0.0),
+                run("dagger", "p", 0, 0.6), run("dagger", "p", 1, 0.9), run("dagger", "p", 2, 0.1),
+                run("default", "long", 0, 0.8), run("dagger", "long", 0, 0.85), run("cosine", "p", 5, 0.9)],
+               sweeps={"p": {"overrides": "experiment=recipe", "commit": "c"},
+                       "long": {"overrides": "experiment=recipe trainer.steps=3000", "commit": "c"}})
+    _, rows = study_rows(table(collect(b)))
+    assert rows["dagger", "A"]["Δ CL score"] == "+0.150 [-0.485, +0.785], n=2"  # seeds 0 and 1: +0.1, +0.2
+    assert rows["dagger · trainer.steps=3000", "A"]["Δ CL score"] == "+0.050 (n=1)"  # against the 3,000-step default
+    assert rows["cosine", "A"]["Δ CL score"] == "–" and rows["default", "A"]["Δ CL score"] == "–"
+
+
 def test_a_recipe_row_never_pools_two_configurations():
     """The configured recipe before and after a default changed: two config keys under `default`, two rows, each
     named by its key; seeds of one configuration share a row."""
@@ -445,7 +469,7 @@ def test_a_recipe_row_never_pools_two_configurations():
     b = Bundle([run("old0000000", 0, 0.4), run("old0000000", 1, 0.5), run("new0000000", 0, 0.3)],
                sweeps={"p": {"overrides": "experiment=recipe", "commit": "c"}})
     cells = collect(b)
-    assert {k: v["val.ade_ratio"] for k, v in cells.items()} == {("default [old00000]", "A"): [0.4, 0.5],
-                                                                 ("default [new00000]", "A"): [0.3]}
+    assert {k: v["val.ade_ratio"] for k, v in cells.items()} == {("default [old00000]", "A"): {0: 0.4, 1: 0.5},
+                                                                 ("default [new00000]", "A"): {0: 0.3}}
     b.runs.pop()
     assert list(collect(b)) == [("default", "A")]
