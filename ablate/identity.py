@@ -119,6 +119,24 @@ class Finished:
 
 # -- owners: which process trains a run, and whether it still lives ------------------------------------------
 
+def machine(device: str = "cpu") -> str:
+    """What computed a run, below the code: the CPU (its model name and the instruction set torch's kernels use),
+    the GPU where the run trains on one, and torch's build, e.g. "AMD EPYC, AVX512, torch 2.13.0+cpu". The same configuration and code can round floats
+    differently on another CPU, and over thousands of steps and a closed loop that shows in the metrics."""
+    import platform
+
+    import torch
+
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            model = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), model)
+    except OSError:
+        pass
+    gpu = f", {torch.cuda.get_device_name(device)}" if device.startswith("cuda") else ""
+    return f"{model}, {torch.backends.cpu.get_cpu_capability()}{gpu}, torch {torch.__version__}"
+
+
 def _start_ticks(pid: int) -> str | None:
     """The process's start time in clock ticks since boot (field 22 of /proc/<pid>/stat): with the pid it names
     one process, not whichever later reuses the number."""

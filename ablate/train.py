@@ -30,7 +30,7 @@ from omegaconf import DictConfig, OmegaConf
 import ablate.sweep.launchers  # the ablate_jobs resolver of hydra/launcher=local, its warnings filter, the job count
 from ablate import tracking
 from ablate.config import CONF_DIR, ConfigError, container, load, run_label, to_object
-from ablate.identity import PARENT_ENV, SWEPT_ENV, code_digest, config_hash, config_key, flatten, git_commit
+from ablate.identity import PARENT_ENV, SWEPT_ENV, code_digest, config_hash, config_key, flatten, git_commit, machine
 from ablate.preflight import expand, preflight
 from ablate.report.samples import MAPS_KEPT, SAMPLES_FILE, write_samples
 from ablate.sweep.callbacks import JOB_STATUS
@@ -159,7 +159,7 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
     from ablate.data import build_all
     from ablate.data.batches import decision_weights
     from ablate.data.dataset import DrivingDataset
-    from ablate.engine import MemoryTracker, fit, seed_everything
+    from ablate.engine import MemoryTracker, fit, seed_everything, torch_device
     from ablate.models import build_model
 
     # a sweep's launcher built the base config's data already; a job's own processes would nest pools
@@ -175,7 +175,7 @@ def _train(app, out_dir: Path, run, multirun: bool, started: float) -> dict[str,
         run.log_params({"model.parameters": sum(p.numel() for p in model.parameters()),
                         "job.threads": torch.get_num_threads()})
     if run is not None:  # process bookkeeping: tags, not params (the compare view plots params)
-        for k, v in {"pid": os.getpid(), "host": os.uname().nodename,
+        for k, v in {"pid": os.getpid(), "host": os.uname().nodename, "machine": machine(str(torch_device(app.trainer))),
                      "in_process": ablate.sweep.launchers.JOBS_IN_PROCESS[0]}.items():
             run.set_tag(f"ablate.job.{k}", str(v))
     if run is not None:

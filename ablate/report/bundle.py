@@ -2,7 +2,8 @@
 
 A bundle is a folder of three files:
 - `runs.json`: every run's identity (variant, component choices, seed, config hash, config key = the config less
-  its seed, the commit that computed it), its status, its logged times and threads, and its final metrics;
+  its seed, the commit that computed it), its status, its logged times and threads, the machine that trained it
+  (CPU, GPU, torch: ablate.identity.machine), and its final metrics;
 - `samples.npz`: each finished run's per-sample test metrics (one-dimensional arrays, with the scene seeds the
   claims pair on), named `<config hash>/<metric>`;
 - `study.json`: a study's looks (the seeds each configuration had at each look) and its settings, when the bundle
@@ -97,6 +98,20 @@ class Bundle:
         return {k: float(np.mean(v)) for k, v in per.items()}
 
 
+def machines(runs: list[dict]) -> str:
+    """A sentence of the machines that trained these runs, with how many each ("" where none is recorded): the
+    same configuration and code can round differently on another CPU, so a table pooled from several says so."""
+    known: dict[str, int] = {}
+    for r in runs:
+        if r.get("machine", "unknown") != "unknown":
+            known[r["machine"]] = known.get(r["machine"], 0) + 1
+    if not known:
+        return ""
+    rest = len(runs) - sum(known.values())
+    return ("Trained on " + ", ".join(f"`{m}` ({n} run{'s' * (n != 1)})" for m, n in sorted(known.items()))
+            + (f"; {rest} run{'s' * (rest != 1)} from before the machine was recorded" if rest else "") + ".")
+
+
 def study_note(b: Bundle) -> str:
     if not b.study:
         return ""
@@ -186,6 +201,7 @@ def export(store, parents: list[str], samples: bool = True) -> Bundle:
                  "source_id": rec["source_id"], "config_hash": chash, "config_key": key,
                  "commit": tags.get("ablate.git_commit", "unknown"), "code": tracking.run_code(tags) or "unknown",
                  "data_source": tags.get("ablate.data_source", "world"),
+                 "machine": tags.get("ablate.job.machine", "unknown"),
                  "choices": {k.removeprefix("ablate.choice."): v for k, v in tags.items() if k.startswith("ablate.choice.")},
                  "start_ms": src["start_ms"], "end_ms": src["end_ms"], "threads": src["threads"]}
             if r["status"] == "FINISHED" and samples:

@@ -302,14 +302,21 @@ def test_a_bundle_exported_from_two_sweeps_holds_the_runs_of_both(tmp_path):
     for variants, seed in (("BC", 0), ("B", 1)):
         parent = start_parent(store, "attention", {})
         for v in variants:
-            tags = {"ablate.variant": v, "ablate.seed": str(seed), "ablate.config_hash": f"{v}{seed}", "ablate.config_key": v}
+            tags = {"ablate.variant": v, "ablate.seed": str(seed), "ablate.config_hash": f"{v}{seed}", "ablate.config_key": v,
+                    **({"ablate.job.machine": "EPYC, AVX512, torch 2"} if seed else {})}
             with job_run(store, f"{v}-seed{seed}", tags, parent) as run:
                 run.log_metrics({"test.ade": 0.2}, 1)
         end_run(store, parent)
         parents.append(parent)
     assert main(["--root", str(tmp_path), "--export-bundle", str(tmp_path / "b"), "--parent", parents[0],
                  "--parent", parents[1]]) == 0
-    assert sorted((r["variant"], r["seed"]) for r in load(tmp_path / "b").runs) == [("B", 0), ("B", 1), ("C", 0)]
+    runs = load(tmp_path / "b").runs
+    assert sorted((r["variant"], r["seed"], r["machine"]) for r in runs) == [
+        ("B", 0, "unknown"), ("B", 1, "EPYC, AVX512, torch 2"), ("C", 0, "unknown")]  # a run from before the tag
+    from ablate.report.bundle import machines
+
+    assert machines(runs) == "Trained on `EPYC, AVX512, torch 2` (1 run); 2 runs from before the machine was recorded."
+    assert machines([r for r in runs if r["seed"] == 0]) == ""  # none recorded: nothing said
 
 
 def test_the_recipe_table_outlives_its_store_and_grows_by_sweeps_in_its_bundle(tmp_path):

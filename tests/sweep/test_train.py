@@ -122,6 +122,9 @@ def test_the_packing_preset_runs_jobs_in_parallel_workers_on_the_threads_asked_f
 
     assert len(pids) == min(2, cores())  # one worker process per job where the cores allow it
     assert all(r.data.metrics["time.setup_s"] > 0 for r in kids[0])  # each job logs its fixed cost up to training
+    from ablate.identity import machine
+
+    assert {r.data.tags["ablate.job.machine"] for r in kids[0]} == {machine()}  # the CPU, its kernels, torch
 
 
 @pytest.mark.slow
