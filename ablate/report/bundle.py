@@ -118,9 +118,15 @@ def study_note(b: Bundle) -> str:
     if not b.looks:
         return " No look of the study is recorded yet (its first round is not complete): one look at the seeds there are."
     ns = [sorted({len(s) for s in look.values()}) for look in b.looks]
+    last = b.looks[-1]
+    since = sorted(f"{label_of(r)} {r['seed']}" for r in b.finished()
+                   if r["seed"] is not None and int(r["seed"]) not in last.get(label_of(r), ()))
     return (f" A study of {len(b.looks)} look(s) (seeds per configuration at each: "
             f"{'; '.join('/'.join(map(str, n)) for n in ns)}; max_seeds {b.study.get('max_seeds')}): each claim's "
-            "level spent over its looks.")
+            "level spent over its looks."
+            + (f" {len(since)} run(s) since the last look ({', '.join(since)}): in the effects and intervals, not "
+               "yet in a verdict, which waits for their round to finish (`ablate-decide` with the same bundle "
+               "goes on with it)." if since else ""))
 
 
 def save(b: Bundle, folder: Path) -> None:

@@ -47,6 +47,25 @@ def test_a_bundle_reads_back_exactly_and_gives_the_same_claims(tmp_path):
     assert [r.per_seed for r in claims(again)[1]] == [r.per_seed for r in claims(b)[1]]
 
 
+def test_runs_since_a_study_s_last_look_are_named_as_not_yet_in_a_verdict():
+    """A study resumed across machines: a round half done is in the bundle (its runs join as they finish); the
+    claims' note names those runs, which count in the effects but in no verdict until their round ends."""
+    from ablate.report.bundle import study_note
+
+    b = synthetic(seeds=range(4))
+    b.study, b.looks = {"max_seeds": 12}, [{v: [0, 1, 2] for v in "ABDE"}]
+    assert "4 run(s) since the last look (A 3, B 3, D 3, E 3): in the effects" in study_note(b)
+    b.looks.append({v: [0, 1, 2, 3] for v in "ABDE"})
+    assert "since the last look" not in study_note(b) and "A study of 2 look(s)" in study_note(b)
+    b.looks.pop()
+    rep = render(build(b.runs), b)
+    assert "4 run(s) since the last look" in rep.claims
+    at_look = Bundle([r for r in b.runs if r["seed"] < 3], b.samples, b.looks, b.study)
+    now, then = claims(b)[1], claims(at_look)[1]
+    assert [(r.verdict, r.tests) for r in now] == [(r.verdict, r.tests) for r in then]  # tested at the look's 3 seeds
+    assert [len(r.seeds) for r in now] != [len(r.seeds) for r in then]  # the effects have the fourth
+
+
 def test_a_bundle_joins_only_what_it_lacks_and_refuses_two_configurations_under_one_label():
     b = synthetic(seeds=range(2))
     assert b.add([record("A", 0)], {}) == 0  # finished already
