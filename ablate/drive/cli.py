@@ -254,8 +254,12 @@ def _validation(a, app, cfg) -> tuple[str, str]:
     """Each run driven on its first validation scenes once per controller preview, logged to no run: per row
     (a configuration) and preview, the metrics' mean ± SD over its seeds."""
     from ablate.data.cache import split_world
+    from ablate.drive import evaluate
     from ablate.drive.evaluate import Validation
+    from ablate.drive.rollout import ModelPolicy
     from ablate.tracking import TrackingError, get_run, open_store
+
+    suites = cfg.suites if a.suite else []  # on validation only when asked for (the configured ones are the test's)
 
     try:
         steps = sorted({int(k) for k in (a.track_step or str(cfg.track_step)).split(",")})
@@ -285,12 +289,22 @@ def _validation(a, app, cfg) -> tuple[str, str]:
             log.info("ablate-drive: run %d of %d, %s (%s seed %d): %d validation scenes, track_step %d", i, len(ids),
                      run_id, row, app_r.seed, n_scenes, k)
             m = Validation(world, app_r.data.val.seed_start, drive_cfg, app_r.raster, app_r.trainer.channels_last)(model)
-            got.setdefault(row, {}).setdefault(k, []).append({c: m[f"val.closed_loop.{c}"] for c in VAL_COLUMNS})
+            cells = {c: m[f"val.closed_loop.{c}"] for c in VAL_COLUMNS}
+            if suites:  # built from the validation seeds: the test split's stay undriven
+                policy = ModelPolicy(row, model, app_r.raster, app_r.trainer.channels_last)
+                rates = evaluate.suites([policy], world, app_r.data.val.seed_start,
+                                        dataclasses.replace(drive_cfg, suites=suites))[row]
+                cells.update({f"suite {n}": rates[f"closed_loop.suite.{n}.pass"] for n in suites})
+            got.setdefault(row, {}).setdefault(k, []).append(cells)
     text = val_table(got, seeds, a.horizon or cfg.horizon_s, n_scenes)
+    if suites:
+        text += (f"\n\nsuite <name>: the share of the stress suite's {cfg.suite_scenes} scenes passed (ablate/drive/suites.py), "
+                 "the suite's scenes built from the validation seeds")
     if a.doc:
         quote = lambda x: f"'{x}'" if " " in x else x  # noqa: E731
         cmd = " ".join(["ablate-drive", *(["--parent", a.parent] if a.parent else ["--policy", a.policy]),
                         *[f"--label {quote(x)}" for x in a.label or []], "--split val",
+                        *([f"--suite {a.suite}"] if a.suite else []),
                         f"--track-step {','.join(map(str, steps))}", *([f"--scenes {a.scenes}"] if a.scenes else []),
                         f"--doc {a.doc}", *a.overrides])
         Path(a.doc).parent.mkdir(parents=True, exist_ok=True)
@@ -308,13 +322,15 @@ def val_table(got: dict[str, dict[int, list[dict[str, float]]]], seeds: dict[str
               scenes: int) -> str:
     """The preview table: per row and track_step, the closed-loop metrics' mean ± SD over the row's seeds; bold:
     each row's best mean score."""
-    head = ["row", "seeds", "track_step", *VAL_COLUMNS]
+    extra = list(dict.fromkeys(c for by_step in got.values() for rows in by_step.values() for r in rows for c in r
+                               if c not in VAL_COLUMNS))  # the suites' pass rates, where driven
+    head = ["row", "seeds", "track_step", *VAL_COLUMNS, *extra]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row, by_step in got.items():
         best = max(by_step, key=lambda k: np.mean([r["score"] for r in by_step[k]]))
         for k, rows in sorted(by_step.items()):
             cells = []
-            for c in VAL_COLUMNS:
+            for c in (*VAL_COLUMNS, *extra):
                 x = np.array([r[c] for r in rows])
                 cell = f"{x.mean():.3f}" + (f" ± {x.std(ddof=1):.3f}" if len(x) > 1 else "")
                 cells.append(f"**{cell}**" if c == "score" and k == best else cell)

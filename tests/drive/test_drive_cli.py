@@ -115,6 +115,30 @@ def test_on_validation_the_controller_previews_are_compared_and_logged_to_no_run
     assert not [k for k in store.client.get_run(child.run_id).data.metrics if "closed_loop" in k]  # a what-if: no record
 
 
+@pytest.mark.slow
+def test_on_validation_a_stress_suite_is_built_from_the_validation_seeds_and_tabulated(capsys, tmp_path, monkeypatch):
+    """`--split val --suite stop_sign`: each row's pass rate beside its closed-loop metrics, the suite's scenes from
+    the validation seeds (a setting chosen there never sees the test scenes); without --suite none is driven."""
+    from ablate.config import load
+    from ablate.drive import suites
+
+    built = []
+    specs = suites.specs
+    monkeypatch.setattr(suites, "specs", lambda name, world, first, n: built.append((name, first)) or specs(name, world, first, n))
+    parent = swept_run(tmp_path)
+    args = ["--parent", parent, "--split", "val", "--scenes", "2", "--horizon", "2", f"tracking.root={tmp_path}",
+            "closed_loop.suite_scenes=2"]
+    rc, out, err = drive(capsys, *args, "--suite", "stop_sign")
+    assert rc == 0, err
+    head = next(ln for ln in out.splitlines() if "track_step" in ln)
+    assert head.rstrip(" |").endswith("| suite stop_sign")
+    (row,) = [ln for ln in out.splitlines() if ln.startswith("| A |")]
+    assert 0.0 <= float(row.strip(" |").split("|")[-1]) <= 1.0
+    assert built == [("stop_sign", load([]).data.val.seed_start)]
+    rc, out, err = drive(capsys, *args)
+    assert rc == 0 and "suite" not in out and len(built) == 1, err
+
+
 @pytest.fixture(scope="module")
 def store(tmp_path_factory) -> dict[str, str]:
     """One store for the bad inputs that read one: a sweep's parent with a FINISHED child of A, and a run of A whose
