@@ -260,6 +260,7 @@ def _validation(a, app, cfg) -> tuple[str, str]:
     from ablate.tracking import TrackingError, get_run, open_store
 
     suites = cfg.suites if a.suite else []  # on validation only when asked for (the configured ones are the test's)
+    why: dict[tuple[str, int], list[dict[str, float]]] = {}  # (row, preview) -> per seed: the suites' reasons of failure
 
     try:
         steps = sorted({int(k) for k in (a.track_step or str(cfg.track_step)).split(",")})
@@ -295,11 +296,19 @@ def _validation(a, app, cfg) -> tuple[str, str]:
                 rates = evaluate.suites([policy], world, app_r.data.val.seed_start,
                                         dataclasses.replace(drive_cfg, suites=suites))[row]
                 cells.update({f"suite {n}": rates[f"closed_loop.suite.{n}.pass"] for n in suites})
+                why.setdefault((row, k), []).append({key: x for key, x in rates.items() if ".fail." in key})
             got.setdefault(row, {}).setdefault(k, []).append(cells)
     text = val_table(got, seeds, a.horizon or cfg.horizon_s, n_scenes)
     if suites:
+        from ablate.drive.suites import why_cell
+
         text += (f"\n\nsuite <name>: the share of the stress suite's {cfg.suite_scenes} scenes passed (ablate/drive/suites.py), "
-                 "the suite's scenes built from the validation seeds")
+                 "the suite's scenes built from the validation seeds. Why the drives failed, the share of scenes by "
+                 "each reason, mean over the row's seeds (a drive can fail by several):\n\n"
+                 f"| row | track_step | {' | '.join(suites)} |\n|---|---|" + "---|" * len(suites))
+        for (row, k), ms in why.items():
+            mean = {key: float(np.mean([m[key] for m in ms])) for key in ms[0]}
+            text += f"\n| {row} | {k} | " + " | ".join(why_cell(n, mean.get) for n in suites) + " |"
     if a.doc:
         quote = lambda x: f"'{x}'" if " " in x else x  # noqa: E731
         cmd = " ".join(["ablate-drive", *(["--parent", a.parent] if a.parent else ["--policy", a.policy]),

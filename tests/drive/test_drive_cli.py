@@ -132,9 +132,11 @@ def test_on_validation_a_stress_suite_is_built_from_the_validation_seeds_and_tab
     assert rc == 0, err
     head = next(ln for ln in out.splitlines() if "track_step" in ln)
     assert head.rstrip(" |").endswith("| suite stop_sign")
-    (row,) = [ln for ln in out.splitlines() if ln.startswith("| A |")]
+    (row,) = [ln for ln in out.split("suite <name>")[0].splitlines() if ln.startswith("| A |")]
     assert 0.0 <= float(row.strip(" |").split("|")[-1]) <= 1.0
     assert built == [("stop_sign", load([]).data.val.seed_start)]
+    why = out.split("Why the drives failed")[1]
+    assert "| row | track_step | stop_sign |" in why and next(ln for ln in why.splitlines() if ln.startswith("| A | 5 |"))
     rc, out, err = drive(capsys, *args)
     assert rc == 0 and "suite" not in out and len(built) == 1, err
 
