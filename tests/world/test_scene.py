@@ -137,3 +137,26 @@ def test_bad_world_input_is_one_clear_line(world):
         WorldConfig(speed_limit_mps=[10.0, 5.0])
     with pytest.raises(ValueError, match="episode duration must lie in"):
         episode(0, world, 60.0)
+
+
+def test_a_longer_past_with_the_warm_up_shortened_by_as_much_keeps_every_scene():
+    """conf/recipe/past_8.yaml: eight past frames and a warm-up 0.6 s shorter start the simulation where five frames
+    did, so each seed's scene is the same (its future, and the past both see), and a lever's rows pair on the same
+    validation scenes; with the warm-up left as it was the scenes change."""
+    import dataclasses
+
+    from omegaconf import OmegaConf
+
+    from ablate.config import CONF_DIR
+
+    lever = OmegaConf.load(CONF_DIR / "recipe" / "past_8.yaml").world
+    base = WorldConfig()
+    longer = dataclasses.replace(base, past_frames=lever.past_frames, warmup_s=lever.warmup_s)
+    moved = 0
+    for seed in range(1_000_000, 1_000_012):
+        a, b = generate(seed, base), generate(seed, longer)
+        assert b.ego_past.shape[0] == 8 and np.array_equal(a.ego_future, b.ego_future), seed
+        assert np.array_equal(a.ego_past, b.ego_past[-base.past_frames:]), seed
+        c = generate(seed, dataclasses.replace(base, past_frames=lever.past_frames))
+        moved += not np.array_equal(a.ego_future, c.ego_future)
+    assert moved > 0
