@@ -14,6 +14,7 @@ LOG_KIND = "real"  # a logged scene's kind: a WOMD Scenario carries no scene typ
 SAMPLE_KINDS = (*KINDS, LOG_KIND)  # a cache's `kind` indexes this: the world's kinds keep their indices
 LOG_NA = ("crosswalk_yield", "stuck")  # closed-loop rules log replay cannot judge (ablate/drive/replay.py): n/a
 SOURCES = ("world", "womd")  # the procedural world (ablate/world/), the Waymo Open Motion Dataset (ablate/womd/)
+OWN_KIND = "own"  # data.recovery.kinds: a scene keeps its seed's own kind
 
 
 @dataclass
@@ -43,6 +44,19 @@ class RecoveryConfig:
     record_every: int = 2  # a visited state is recorded every this many steps of a drive
     share: float = 0.25  # of every training batch once a round's samples exist
     start_frac: float = 0.5  # the first round at this fraction of training; the others evenly from there to the end
+    # the kinds a round's scenes are built as, in turn ("own": the seed's own kind, as the training split has it);
+    # empty: every scene its own. [own, parked_cars]: every other scene a parked-cars scene (recipe=recovery_parked)
+    kinds: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        for k in self.kinds:
+            if k != OWN_KIND and k not in KINDS:
+                raise ValueError(f"data.recovery.kinds: unknown scenario kind {k!r}; valid: {OWN_KIND}, {', '.join(KINDS)}")
+
+    def kind_of(self, i: int) -> str | None:
+        """The kind the i-th scene of a round is built as; None: its seed's own."""
+        k = self.kinds[i % len(self.kinds)] if self.kinds else OWN_KIND
+        return None if k == OWN_KIND else k
 
     def round_steps(self, steps: int) -> list[int]:
         """The training step at which each round collects (before training that step)."""

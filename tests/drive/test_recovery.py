@@ -90,3 +90,18 @@ def test_a_round_written_twice_keeps_the_first_and_loses_nothing(tmp_path):
     first = write_round(tmp_path / "round-0", {"seed": np.arange(3)}, [{"seed": i} for i in range(3)], {"round": 0})
     again = write_round(tmp_path / "round-0", {"seed": np.arange(5)}, [{"seed": i} for i in range(5)], {"round": 0})
     assert first == again and len(DrivingDataset(first)) == 3 and not list(tmp_path.glob("*.tmp-*"))
+
+
+def test_a_round_s_scenes_are_built_as_the_kinds_it_names_in_turn():
+    """data.recovery.kinds [own, parked_cars]: every other scene a parked-cars scene, the rest their seeds' own
+    kinds; a kind the world lacks is refused with the valid ones named."""
+    seeds = [3, 4, 5, 6]
+    own = [build_spec(s, WORLD, None).kind for s in seeds]
+    assert own[1] != "parked_cars" or own[3] != "parked_cars"  # the seeds do not make it true by themselves
+    cfg = RecoveryConfig(rounds=1, scenes=4, horizon_s=1.0, record_every=2, kinds=["own", "parked_cars"])
+    _, metas, drives = collect(ConstantVelocity(), WORLD, RASTER, seeds, cfg, batch=4)
+    assert [d.spec.kind for d in drives] == [own[0], "parked_cars", own[2], "parked_cars"]
+    assert {m["kind"] for m in metas if m["seed"] == 4} == {"parked_cars"}  # the samples say the kind they were built as
+    assert RecoveryConfig().kind_of(5) is None
+    with pytest.raises(ValueError, match="unknown scenario kind 'parked'.*valid: own, "):
+        RecoveryConfig(kinds=["parked"])
