@@ -45,7 +45,7 @@ class RecoveryConfig:
     share: float = 0.25  # of every training batch once a round's samples exist
     start_frac: float = 0.5  # the first round at this fraction of training; the others evenly from there to the end
     # the kinds a round's scenes are built as, in turn ("own": the seed's own kind, as the training split has it);
-    # empty: every scene its own. [own, parked_cars]: every other scene a parked-cars scene (recipe=recovery_parked)
+    # empty: every scene its own. [own, parked_cars]: every other scene a parked-cars scene (recipe=recovery_failing: docs/findings.md)
     kinds: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:

@@ -48,7 +48,8 @@ def label(drive: Drive, raster) -> tuple[dict, dict] | None:
 def collect(policy: Policy, world: WorldConfig, raster, seeds: list[int], cfg: RecoveryConfig,
             batch: int = 32, track_step: int = TRACK_STEP) -> tuple[dict[str, np.ndarray], list[dict], list[Drive]]:
     """One round's samples: the policy drives `seeds` (training scenes, the i-th built as `cfg.kind_of(i)`), every
-    `record_every` steps each live drive's state is labelled. -> (stacked arrays, one meta per sample with its scene seed and step, the drives)."""
+    `record_every` steps each live drive's state is labelled. -> (stacked arrays, one meta per sample with its scene
+    seed, kind and step, the drives)."""
     from ablate.data.cache import array_specs
 
     specs = [build_spec(s, world, cfg.kind_of(i)) for i, s in enumerate(seeds)]
